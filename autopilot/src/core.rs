@@ -1,0 +1,461 @@
+//! The deterministic control core: given a sensor frame and the commands that arrived since the
+//! last tick, it returns the motor command, telemetry and events. No I/O, no clock (time comes
+//! in with the frame), no threads, no allocation. This file is the thin wiring layer: params to
+//! gains, `dt` checks, resets on arm and disarm, the commander and the failsafes; the control
+//! laws themselves are the plain structs of [`crate::control`].
+
+use hal::{Kinematics, MotorCommand, PlanarCommand, Plane, SensorFrame, SensorStatus};
+
+use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
+use crate::control::{DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper};
+use crate::design::LqrDesign;
+use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode};
+use crate::params::{P, Params};
+
+/// Gains derived from the parameters (rebuilt when a parameter changes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Gains {
+    conditioning: ConditioningSettings,
+    balance: DoubleLoopGains,
+    yaw: f64,
+    u_max: f64,
+    arm_tilt: f64,
+    fs_tilt: f64,
+    hal_timeout_us: u64,
+    nan_ticks: u32,
+    period: f64,
+}
+
+impl Gains {
+    fn new(p: &Params) -> Self {
+        let inner = if p.get(P::BAL_INNER) >= 0.5 {
+            InnerLoop::P(p.get(P::ID_KP))
+        } else {
+            InnerLoop::Pid(PidGains {
+                kp: p.get(P::BAL_KP),
+                ki: p.get(P::BAL_KI),
+                kd: p.get(P::BAL_KD),
+                integral_limit: p.get(P::BAL_I_MAX),
+            })
+        };
+        Self {
+            conditioning: ConditioningSettings {
+                ball_radius: p.get(P::BALL_RADIUS),
+                counts_per_metre: p.get(P::TRK_CPI) / 0.0254,
+                tilt_offset: [
+                    p.get(P::CAL_TILT_X).to_radians(),
+                    p.get(P::CAL_TILT_Y).to_radians(),
+                ],
+                gyro_calibration: p.get(P::CAL_GYRO) >= 0.5,
+                lpf_tilt_hz: p.get(P::LPF_TILT_HZ),
+                lpf_rate_hz: p.get(P::LPF_RATE_HZ),
+                lpf_speed_hz: p.get(P::LPF_SPEED_HZ),
+            },
+            balance: DoubleLoopGains {
+                k: [
+                    p.get(P::BAL_K_Y),
+                    p.get(P::BAL_K_TH),
+                    p.get(P::BAL_K_YD),
+                    p.get(P::BAL_K_THD),
+                ],
+                inner,
+            },
+            yaw: p.get(P::YAW_K),
+            u_max: p.get(P::BAL_U_MAX),
+            arm_tilt: p.get(P::ARM_TILT_DEG).to_radians(),
+            fs_tilt: p.get(P::FS_TILT_DEG).to_radians(),
+            hal_timeout_us: (p.get(P::FS_HAL_TO_MS) * 1000.0) as u64,
+            nan_ticks: p.get(P::FS_NAN_TICKS) as u32,
+            period: 1.0 / p.get(P::LOOP_HZ),
+        }
+    }
+}
+
+/// What one tick produced, for the log and the ground station.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Telemetry {
+    /// Frame time, us.
+    pub time_us: u64,
+    /// Mode.
+    pub mode: Mode,
+    /// Armed.
+    pub armed: bool,
+    /// Conditioned states per plane `[pos, tilt, pos', tilt']`.
+    pub states: PlanarStates,
+    /// Position reference per plane, m.
+    pub position_ref: [f64; 2],
+    /// Planar commands per plane, steps/s.
+    pub planar: [f64; 2],
+    /// Yaw command, steps/s.
+    pub yaw_command: f64,
+    /// The yaw rate, rad/s.
+    pub yaw_rate: f64,
+    /// The speed reference of the double loop per plane, m/s.
+    pub speed_ref: [f64; 2],
+    /// `dt` used, s.
+    pub dt: f64,
+}
+
+/// The result of a tick.
+#[derive(Debug, Clone, Copy)]
+pub struct TickOutput {
+    /// To the motors.
+    pub motor: MotorCommand,
+    /// To the log and the ground station.
+    pub telemetry: Telemetry,
+    /// What happened.
+    pub events: Events,
+}
+
+/// The control core.
+#[derive(Debug, Clone)]
+pub struct Core {
+    params: Params,
+    gains: Gains,
+    kinematics: Kinematics,
+    conditioner: Conditioner,
+    balance: [DoubleLoop; 2],
+    feedback: [StateFeedback; 2],
+    lqr: [Option<LqrDesign>; 2],
+    yaw: YawDamper,
+    mode: Mode,
+    armed: bool,
+    last_time_us: Option<u64>,
+    bad_inputs: u32,
+    position_ref: [f64; 2],
+    last_states: PlanarStates,
+}
+
+fn finite_frame(frame: &SensorFrame) -> bool {
+    frame
+        .tilt
+        .iter()
+        .chain(frame.tilt_rate.iter())
+        .all(|v| v.is_finite())
+        && frame.yaw_rate.is_finite()
+}
+
+impl Core {
+    /// A core with parameters, disarmed.
+    pub fn new(params: Params, wheel_latitude: f64) -> Self {
+        Self {
+            gains: Gains::new(&params),
+            params,
+            kinematics: Kinematics::new(wheel_latitude),
+            conditioner: Conditioner::default(),
+            balance: Default::default(),
+            feedback: Default::default(),
+            lqr: [None, None],
+            yaw: YawDamper,
+            mode: Mode::Idle,
+            armed: false,
+            last_time_us: None,
+            bad_inputs: 0,
+            position_ref: [0.0; 2],
+            last_states: [[0.0; 4]; 2],
+        }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Whether armed.
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    /// The LQR design of a plane, if a model is installed.
+    pub fn lqr(&self, plane: Plane) -> Option<&LqrDesign> {
+        self.lqr[plane.index()].as_ref()
+    }
+
+    /// The conditioned states of the last tick.
+    pub fn states(&self) -> &PlanarStates {
+        &self.last_states
+    }
+
+    /// Installs (or with `None` removes) the LQR design of a plane. Call between ticks.
+    pub fn set_lqr(&mut self, plane: Plane, design: Option<LqrDesign>) {
+        self.lqr[plane.index()] = design;
+        self.feedback[plane.index()].reset();
+        if design.is_none() && matches!(self.mode, Mode::Lqr | Mode::Track) {
+            self.set_mode(Mode::Balance, &mut Events::default());
+        }
+    }
+
+    fn model_accepted(&self) -> bool {
+        self.lqr
+            .iter()
+            .all(|d| d.is_some_and(|d| d.max_abs_eig < 1.0))
+    }
+
+    fn set_mode(&mut self, to: Mode, events: &mut Events) {
+        if self.mode != to {
+            events.push(Event::ModeChanged {
+                from: self.mode,
+                to,
+            });
+            // Entering a mode starts its controllers afresh; LQR holds where it is.
+            if matches!(to, Mode::Balance | Mode::Identify) {
+                self.balance.iter_mut().for_each(DoubleLoop::reset);
+            }
+            if matches!(to, Mode::Lqr | Mode::Track) {
+                self.feedback.iter_mut().for_each(StateFeedback::reset);
+                for i in 0..2 {
+                    self.position_ref[i] = self.last_states[i][0];
+                }
+            }
+            self.mode = to;
+        }
+    }
+
+    fn disarm(&mut self, events: &mut Events) {
+        self.set_mode(Mode::Idle, events);
+        self.armed = false;
+        self.conditioner.disarm();
+    }
+
+    fn handle(&mut self, command: Command, frame: &SensorFrame, events: &mut Events) {
+        let refuse = |events: &mut Events, why| events.push(Event::Refused(command, why));
+        match command {
+            Command::Arm => {
+                if self.armed {
+                    return refuse(events, "already armed");
+                }
+                if !frame.status.has(SensorStatus::IMU_OK) {
+                    return refuse(events, "the IMU reports no valid sample");
+                }
+                if frame.tilt.iter().any(|t| t.abs() > self.gains.arm_tilt) {
+                    return refuse(events, "the body is not near upright (see ARM_TILT_DEG)");
+                }
+                self.armed = true;
+                self.conditioner.arm();
+                self.last_states = *self.conditioner.states();
+                self.set_mode(Mode::Balance, events);
+            }
+            Command::Disarm => {
+                if !self.armed {
+                    return refuse(events, "not armed");
+                }
+                self.disarm(events);
+            }
+            Command::SetMode(mode) => {
+                if !self.armed && mode != Mode::Idle {
+                    return refuse(events, "arm first");
+                }
+                if self.mode == Mode::Fallen {
+                    return refuse(events, "FALLEN is latched: disarm first");
+                }
+                match mode {
+                    Mode::Idle => return self.disarm(events),
+                    Mode::Balance => {}
+                    Mode::Identify => {
+                        return refuse(events, "IDENTIFY is not available in this build yet");
+                    }
+                    Mode::Lqr if !self.model_accepted() => {
+                        return refuse(events, "LQR needs an accepted model of both planes");
+                    }
+                    Mode::Lqr => {}
+                    Mode::Track if !self.model_accepted() => {
+                        return refuse(events, "TRACK needs an accepted model of both planes");
+                    }
+                    Mode::Track => {
+                        return refuse(
+                            events,
+                            "TRACK needs the MPC, which this build does not have yet",
+                        );
+                    }
+                    Mode::Fallen => {
+                        return refuse(events, "FALLEN is entered by the failsafe only");
+                    }
+                }
+                self.set_mode(mode, events);
+            }
+            Command::SetParam(p, value) => {
+                if let Err(_e) = self.params.set(p, value) {
+                    return refuse(events, "value out of the parameter's range");
+                }
+                self.gains = Gains::new(&self.params);
+                if matches!(
+                    p,
+                    P::LQR_Q_Y | P::LQR_Q_TH | P::LQR_Q_YD | P::LQR_Q_THD | P::LQR_R | P::LQR_DELAY
+                ) {
+                    events.push(Event::RedesignNeeded);
+                }
+            }
+            Command::SetPositionRef(plane, pos) => {
+                if !pos.is_finite() {
+                    return refuse(events, "the position reference must be finite");
+                }
+                self.position_ref[plane.index()] = pos;
+            }
+        }
+        events.push(Event::Accepted(command));
+    }
+
+    /// Sensor frames stopped: motors stop and the core disarms. Returns the stop command.
+    pub fn frames_lost(&mut self, time_us: u64) -> (MotorCommand, Events) {
+        let mut events = Events::default();
+        if self.armed {
+            events.push(Event::Failsafe(
+                FailsafeKind::HalTimeout,
+                FailsafeAction::Disarm,
+            ));
+            self.disarm(&mut events);
+        }
+        self.last_time_us = None;
+        (MotorCommand::stop(time_us), events)
+    }
+
+    /// One control tick.
+    pub fn tick(&mut self, frame: &SensorFrame, commands: &[Command]) -> TickOutput {
+        let mut events = Events::default();
+        let g = self.gains;
+        let dt = match self.last_time_us {
+            Some(last) if frame.time_us > last => {
+                let gap = frame.time_us - last;
+                if gap > g.hal_timeout_us && self.armed {
+                    events.push(Event::Failsafe(
+                        FailsafeKind::HalTimeout,
+                        FailsafeAction::Disarm,
+                    ));
+                    self.disarm(&mut events);
+                }
+                (gap as f64 * 1e-6).clamp(0.25 * g.period, 2.0 * g.period)
+            }
+            _ => g.period,
+        };
+        self.last_time_us = Some(frame.time_us);
+
+        if !finite_frame(frame) {
+            self.bad_inputs += 1;
+            if self.bad_inputs == 1 {
+                events.push(Event::Failsafe(
+                    FailsafeKind::NonFiniteInput,
+                    FailsafeAction::ZeroCommand,
+                ));
+            }
+            if self.armed && self.bad_inputs >= g.nan_ticks {
+                events.push(Event::Failsafe(
+                    FailsafeKind::NonFiniteInput,
+                    FailsafeAction::Disarm,
+                ));
+                self.disarm(&mut events);
+            }
+            // The controllers keep their state; the motors get zero speed this tick.
+            let motor = MotorCommand {
+                time_us: frame.time_us,
+                step_rate: [0.0; 3],
+                enable: self.armed && self.mode != Mode::Fallen,
+            };
+            return TickOutput {
+                motor,
+                telemetry: self.telemetry(frame, [0.0; 2], 0.0, dt),
+                events,
+            };
+        }
+        self.bad_inputs = 0;
+
+        let states = self
+            .conditioner
+            .update(&g.conditioning, frame, dt, !self.armed);
+        self.last_states = states;
+        for command in commands {
+            self.handle(*command, frame, &mut events);
+        }
+        let g = self.gains;
+
+        let fallen =
+            frame.status.has(SensorStatus::FALLEN) || states.iter().any(|s| s[1].abs() > g.fs_tilt);
+        if self.armed && fallen && self.mode != Mode::Fallen {
+            events.push(Event::Failsafe(
+                FailsafeKind::TiltLimit,
+                FailsafeAction::MotorsOff,
+            ));
+            self.set_mode(Mode::Fallen, &mut events);
+        }
+
+        let mut planar = [0.0; 2];
+        match self.mode {
+            Mode::Balance | Mode::Identify => {
+                for i in 0..2 {
+                    planar[i] = self.balance[i].update(&g.balance, &states[i], 0.0, dt);
+                }
+            }
+            Mode::Lqr | Mode::Track => {
+                for i in 0..2 {
+                    if let Some(design) = &self.lqr[i] {
+                        let s = &states[i];
+                        let error = [s[0] - self.position_ref[i], s[1], s[2], s[3]];
+                        planar[i] = self.feedback[i].update(&design.k, &error, 0.0);
+                    }
+                }
+            }
+            Mode::Idle | Mode::Fallen => {}
+        }
+        let mut yaw = if self.armed && self.mode != Mode::Fallen {
+            self.yaw.update(g.yaw, frame.yaw_rate)
+        } else {
+            0.0
+        };
+        if planar.iter().any(|u| !u.is_finite()) || !yaw.is_finite() {
+            events.push(Event::Failsafe(
+                FailsafeKind::NonFiniteOutput,
+                FailsafeAction::ZeroCommand,
+            ));
+            planar = [0.0; 2];
+            yaw = 0.0;
+            self.balance.iter_mut().for_each(DoubleLoop::reset);
+            self.feedback.iter_mut().for_each(StateFeedback::reset);
+        }
+        for (i, u) in planar.iter_mut().enumerate() {
+            *u = u.clamp(-g.u_max, g.u_max);
+            self.feedback[i].sent(*u);
+        }
+        yaw = yaw.clamp(-g.u_max, g.u_max);
+        let enable = self.armed && self.mode != Mode::Fallen;
+        let step_rate = if enable {
+            self.kinematics.motors(&PlanarCommand {
+                x: planar[0],
+                y: planar[1],
+                yaw,
+            })
+        } else {
+            [0.0; 3]
+        };
+        TickOutput {
+            motor: MotorCommand {
+                time_us: frame.time_us,
+                step_rate,
+                enable,
+            },
+            telemetry: self.telemetry(frame, planar, yaw, dt),
+            events,
+        }
+    }
+
+    fn telemetry(&self, frame: &SensorFrame, planar: [f64; 2], yaw: f64, dt: f64) -> Telemetry {
+        Telemetry {
+            time_us: frame.time_us,
+            mode: self.mode,
+            armed: self.armed,
+            states: self.last_states,
+            position_ref: self.position_ref,
+            planar,
+            yaw_command: yaw,
+            yaw_rate: frame.yaw_rate,
+            speed_ref: [
+                self.balance[0].status().speed_ref,
+                self.balance[1].status().speed_ref,
+            ],
+            dt,
+        }
+    }
+}

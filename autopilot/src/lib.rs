@@ -1,0 +1,25 @@
+//! The ballbot autopilot: a deterministic control core (signal conditioning, the paper's double
+//! loop, LQR, modes and failsafes), the parameters, and the runtime that runs the core against
+//! a board, in SITL or on the robot.
+
+// Index loops over planes and matrix entries read like the maths they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod conditioning;
+pub mod control;
+pub mod core;
+pub mod design;
+pub mod lqr;
+pub mod mode;
+pub mod model;
+pub mod params;
+pub mod report;
+pub mod runtime;
+pub mod sitl;
+pub mod stats;
+
+pub use crate::core::{Core, Telemetry, TickOutput};
+pub use design::{LqrDesign, ModelSource, design_lqr};
+pub use mode::{Command, Event, FailsafeAction, FailsafeKind, Mode};
+pub use model::PlanarModel;
+pub use params::{P, ParamError, Params};

@@ -1,0 +1,240 @@
+//! `ballbot`: the ballbot autopilot's command line.
+
+// Index loops over planes and matrix entries read like the maths they implement.
+#![allow(clippy::needless_range_loop)]
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use autopilot::report::{LqrReport, Report};
+use autopilot::runtime::{RunConfig, Scheduled, Speed, install_model, run};
+use autopilot::sitl::{ARM_AT, Scenario, SitlOptions, run_sitl};
+use autopilot::{Command, Core, Mode, ModelSource, Params, design::params_model};
+use clap::{Parser, Subcommand, ValueEnum};
+use hal::{MavlinkBoard, Plane};
+
+/// The ballbot autopilot.
+#[derive(Debug, Parser)]
+#[command(name = "ballbot", version, about)]
+struct Cli {
+    /// More log output (-v info, -vv debug, -vvv trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BalanceWith {
+    /// The paper's double loop (state feedback and PID).
+    Pid,
+    /// LQR from a model.
+    Lqr,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Software in the loop: the autopilot against the simulated plant. With no shortcut flag
+    /// it runs the paper's pipeline as far as this build has it.
+    Sitl {
+        /// No mission: stay disarmed and wait for commands.
+        #[arg(long, conflicts_with = "balance")]
+        idle: bool,
+        /// Arm and hold in BALANCE (pid) or in LQR (lqr).
+        #[arg(long, value_enum)]
+        balance: Option<BalanceWith>,
+        /// Vehicle seconds to run.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Seed of the simulated sensor noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// max, or a factor of real time (1.0 is real time).
+        #[arg(long, default_value = "max")]
+        speed: Speed,
+        /// Plant file (TOML); see hal/plants/default.toml.
+        #[arg(long)]
+        plant: Option<PathBuf>,
+        /// Parameter file (TOML, NAME = value).
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Tilt at which the simulated hand holds the body before arming, deg (x,y).
+        #[arg(long, value_delimiter = ',', num_args = 1..=2)]
+        initial_tilt: Option<Vec<f64>>,
+        /// Write the JSON run report here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// Run against a board: the robot's microcontroller or the emulated one.
+    Run {
+        /// The board: serial:/dev/ttyACM0:921600 or udp:HOST:PORT.
+        #[arg(long)]
+        hal: String,
+        /// Arm and hold in BALANCE (pid) or in LQR (lqr, needs MDL_USE and the MDL_* model).
+        #[arg(long, value_enum)]
+        balance: Option<BalanceWith>,
+        /// Seconds to run (until interrupted if absent).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Parameter file (TOML, NAME = value).
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Write the JSON run report here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// List the parameters (name, value, range, unit, description).
+    Params {
+        /// Read values from this file first.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Write every parameter to this TOML file.
+        #[arg(long)]
+        save: Option<PathBuf>,
+    },
+}
+
+fn init_tracing(verbose: u8) {
+    let level = match verbose {
+        0 => tracing::Level::WARN,
+        1 => tracing::Level::INFO,
+        2 => tracing::Level::DEBUG,
+        _ => tracing::Level::TRACE,
+    };
+    tracing_subscriber::fmt()
+        .with_max_level(level)
+        .with_writer(std::io::stderr)
+        .init();
+}
+
+fn write_report(report: &Report, path: Option<&PathBuf>) -> Result<()> {
+    print!("{}", report.summary_text());
+    if let Some(path) = path {
+        let json = serde_json::to_string_pretty(report)?;
+        std::fs::write(path, json)
+            .with_context(|| format!("cannot write the report to {}", path.display()))?;
+        println!("  report written to {}", path.display());
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    init_tracing(cli.verbose);
+    match cli.command {
+        Cmd::Sitl {
+            idle,
+            balance,
+            duration,
+            seed,
+            speed,
+            plant,
+            params,
+            initial_tilt,
+            report,
+        } => {
+            let scenario = match (idle, balance) {
+                (true, _) => Scenario::Idle,
+                (false, Some(BalanceWith::Pid)) => Scenario::BalancePid,
+                (false, Some(BalanceWith::Lqr)) => Scenario::BalanceLqr,
+                (false, None) => Scenario::Pipeline,
+            };
+            if scenario == Scenario::Pipeline {
+                eprintln!(
+                    "note: this build runs the pipeline's balance and LQR stages; identification \
+                     and MPC tracking are not built yet, so the LQR uses the plant's own linearization"
+                );
+            }
+            let initial_tilt_deg = initial_tilt.map(|v| [v[0], v.get(1).copied().unwrap_or(0.0)]);
+            let options = SitlOptions {
+                scenario,
+                seed,
+                speed,
+                duration,
+                plant,
+                params,
+                initial_tilt_deg,
+            };
+            let report_data = run_sitl(&options)?;
+            write_report(&report_data, report.as_ref())?;
+            if report_data.fallen {
+                anyhow::bail!("the robot fell");
+            }
+        }
+        Cmd::Run {
+            hal,
+            balance,
+            duration,
+            params,
+            report,
+        } => {
+            let address: link::Address = hal.parse()?;
+            let params = match &params {
+                Some(path) => Params::load(path)?,
+                None => Params::default(),
+            };
+            let mut core = Core::new(params, 45f64.to_radians());
+            let mut schedule = Vec::new();
+            if let Some(with) = balance {
+                schedule.push(Scheduled {
+                    t: ARM_AT,
+                    command: Command::Arm,
+                });
+                if with == BalanceWith::Lqr {
+                    let models = [Plane::X, Plane::Y].map(|p| params_model(core.params(), p));
+                    let [Some(x), Some(y)] = models else {
+                        anyhow::bail!(
+                            "--balance lqr needs a model: set MDL_USE = 1 and the MDL_X_P*/MDL_Y_P* parameters"
+                        );
+                    };
+                    install_model(&mut core, [x, y], ModelSource::Params)?;
+                    schedule.push(Scheduled {
+                        t: ARM_AT + 0.05,
+                        command: Command::SetMode(Mode::Lqr),
+                    });
+                }
+            }
+            let timeout =
+                Duration::from_secs_f64(core.params().get(autopilot::P::FS_HAL_TO_MS) / 1000.0);
+            let mut board = MavlinkBoard::open(&address, timeout.max(Duration::from_millis(20)))
+                .with_context(|| format!("cannot open the board at {address}"))?;
+            let config = RunConfig {
+                duration: duration.unwrap_or(f64::INFINITY),
+                speed: Speed::Max,
+                schedule,
+                stop_on_fall: false,
+                settle: 2.0,
+            };
+            let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
+            let mut report_data = Report::from_summary(&summary, 0, "run", &address.to_string());
+            for plane in Plane::BOTH {
+                if let Some(design) = core.lqr(plane) {
+                    report_data
+                        .lqr
+                        .insert(plane.name().to_string(), LqrReport::from(design));
+                }
+            }
+            write_report(&report_data, report.as_ref())?;
+            let stats = board.stats();
+            println!(
+                "  link: {} frames, {} bad frames, {} bytes skipped",
+                stats.frames,
+                stats.bad_frames(),
+                stats.skipped_bytes
+            );
+        }
+        Cmd::Params { params, save } => {
+            let values = match &params {
+                Some(path) => Params::load(path)?,
+                None => Params::default(),
+            };
+            print!("{}", values.table());
+            if let Some(path) = save {
+                values.save(&path)?;
+                println!("saved to {}", path.display());
+            }
+        }
+    }
+    Ok(())
+}

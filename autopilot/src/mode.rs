@@ -1,0 +1,168 @@
+//! Modes, commands into the core, and the events it reports.
+
+use hal::Plane;
+
+use crate::params::P;
+
+/// Flight modes; the number is the HEARTBEAT's `custom_mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// Disarmed, motors off.
+    Idle = 0,
+    /// The paper's hand-tuned double loop.
+    Balance = 1,
+    /// Balance with the multisine excitation, for identification.
+    Identify = 2,
+    /// LQR from an accepted model.
+    Lqr = 3,
+    /// Path following (MPC on the LQR loop).
+    Track = 4,
+    /// Fallen or emergency: motors off, latched until disarm.
+    Fallen = 5,
+}
+
+impl Mode {
+    /// Every mode.
+    pub const ALL: [Mode; 6] = [
+        Mode::Idle,
+        Mode::Balance,
+        Mode::Identify,
+        Mode::Lqr,
+        Mode::Track,
+        Mode::Fallen,
+    ];
+
+    /// Upper-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Idle => "IDLE",
+            Mode::Balance => "BALANCE",
+            Mode::Identify => "IDENTIFY",
+            Mode::Lqr => "LQR",
+            Mode::Track => "TRACK",
+            Mode::Fallen => "FALLEN",
+        }
+    }
+
+    /// The mode of a `custom_mode` number.
+    pub fn from_number(n: u32) -> Option<Mode> {
+        Mode::ALL.into_iter().find(|m| *m as u32 == n)
+    }
+}
+
+/// A command into the core.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Arm into BALANCE.
+    Arm,
+    /// Disarm: motors off.
+    Disarm,
+    /// Switch mode (armed).
+    SetMode(Mode),
+    /// Set a parameter.
+    SetParam(P, f64),
+    /// Set the position reference of a plane, m (LQR and TRACK hold it).
+    SetPositionRef(Plane, f64),
+}
+
+/// Kinds of failsafe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FailsafeKind {
+    /// The tilt passed `FS_TILT_DEG`, or the board reported a fall.
+    TiltLimit,
+    /// Sensor frames stopped for `FS_HAL_TO_MS`.
+    HalTimeout,
+    /// A non-finite number in a sensor frame.
+    NonFiniteInput,
+    /// A controller produced a non-finite number.
+    NonFiniteOutput,
+}
+
+impl FailsafeKind {
+    /// snake_case name for reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            FailsafeKind::TiltLimit => "tilt_limit",
+            FailsafeKind::HalTimeout => "hal_timeout",
+            FailsafeKind::NonFiniteInput => "non_finite_input",
+            FailsafeKind::NonFiniteOutput => "non_finite_output",
+        }
+    }
+}
+
+/// What a failsafe did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FailsafeAction {
+    /// Motors off and mode FALLEN until disarmed.
+    MotorsOff,
+    /// Motors stopped and disarmed.
+    Disarm,
+    /// A zero command sent in place of the bad one.
+    ZeroCommand,
+}
+
+impl FailsafeAction {
+    /// snake_case name for reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            FailsafeAction::MotorsOff => "motors_off",
+            FailsafeAction::Disarm => "disarm",
+            FailsafeAction::ZeroCommand => "zero_command",
+        }
+    }
+}
+
+/// Something the core reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Event {
+    /// The mode changed.
+    ModeChanged {
+        /// Before.
+        from: Mode,
+        /// After.
+        to: Mode,
+    },
+    /// A command was carried out.
+    Accepted(Command),
+    /// A command was refused, with the reason.
+    Refused(Command, &'static str),
+    /// A failsafe fired.
+    Failsafe(FailsafeKind, FailsafeAction),
+    /// A parameter that the LQR design depends on changed: redesign before the next tick.
+    RedesignNeeded,
+}
+
+/// The events of one tick, in a fixed-size list (the tick does not allocate).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Events {
+    items: [Option<Event>; 8],
+    len: usize,
+    dropped: usize,
+}
+
+impl Events {
+    /// Adds an event; past eight in a tick they are counted and dropped.
+    pub fn push(&mut self, event: Event) {
+        if self.len < self.items.len() {
+            self.items[self.len] = Some(event);
+            self.len += 1;
+        } else {
+            self.dropped += 1;
+        }
+    }
+
+    /// The events.
+    pub fn iter(&self) -> impl Iterator<Item = &Event> {
+        self.items[..self.len].iter().flatten()
+    }
+
+    /// Events dropped for want of room.
+    pub fn dropped(&self) -> usize {
+        self.dropped
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}

@@ -1,0 +1,332 @@
+//! Every tunable, declared once: name (at most 16 characters, the MAVLink limit), unit, range,
+//! default and one line of description. The parameter protocol, the TOML file and
+//! `ballbot params` all read this one table.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Why a parameter was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ParamError {
+    /// No parameter has this name.
+    #[error("unknown parameter `{0}` (`ballbot params` lists them)")]
+    Unknown(String),
+    /// The value is outside the declared range or not finite.
+    #[error("parameter {name} = {value} is out of range: allowed {min} to {max} {unit}")]
+    OutOfRange {
+        /// The parameter.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// Smallest allowed.
+        min: f64,
+        /// Largest allowed.
+        max: f64,
+        /// Its unit.
+        unit: &'static str,
+    },
+    /// The file could not be read or written.
+    #[error("parameter file {path}: {message}")]
+    File {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// One declared parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSpec {
+    /// Name, at most 16 characters.
+    pub name: &'static str,
+    /// Unit, as text.
+    pub unit: &'static str,
+    /// Smallest allowed value.
+    pub min: f64,
+    /// Largest allowed value.
+    pub max: f64,
+    /// Default value.
+    pub default: f64,
+    /// One line of description.
+    pub description: &'static str,
+}
+
+macro_rules! declare_params {
+    ($( $id:ident = $name:literal, $unit:literal, [$min:expr, $max:expr], $default:expr, $desc:literal; )*) => {
+        /// The parameters, by name.
+        #[allow(non_camel_case_types)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum P { $( #[doc = $desc] $id, )* }
+
+        /// The declarations, in the order of [`P`].
+        pub const SPECS: &[ParamSpec] = &[
+            $( ParamSpec { name: $name, unit: $unit, min: $min, max: $max, default: $default, description: $desc }, )*
+        ];
+
+        /// Every parameter, in the order of [`SPECS`].
+        pub const ALL: &[P] = &[ $( P::$id, )* ];
+    };
+}
+
+declare_params! {
+    // Signal conditioning.
+    BALL_RADIUS = "BALL_RADIUS", "m", [0.01, 1.0], 0.1085, "Radius of the ball.";
+    TRK_CPI = "TRK_CPI", "counts/in", [10.0, 50000.0], 400.0, "Trackball resolution.";
+    CAL_TILT_X = "CAL_TILT_X", "deg", [-10.0, 10.0], 0.0, "Tilt x offset subtracted from the IMU (level calibration).";
+    CAL_TILT_Y = "CAL_TILT_Y", "deg", [-10.0, 10.0], 0.0, "Tilt y offset subtracted from the IMU (level calibration).";
+    CAL_GYRO = "CAL_GYRO", "bool", [0.0, 1.0], 1.0, "Remove the gyro bias measured while held still before arming.";
+    LPF_TILT_HZ = "LPF_TILT_HZ", "Hz", [0.0, 100.0], 0.0, "Low-pass cutoff on the tilts (0: off).";
+    LPF_RATE_HZ = "LPF_RATE_HZ", "Hz", [0.0, 100.0], 0.0, "Low-pass cutoff on the tilt rates (0: off).";
+    LPF_SPEED_HZ = "LPF_SPEED_HZ", "Hz", [0.0, 100.0], 0.0, "Low-pass cutoff on the ball speeds (0: off).";
+    LOOP_HZ = "LOOP_HZ", "Hz", [50.0, 1000.0], 200.0, "Expected sensor frame rate (one control tick per frame).";
+    // BALANCE: outer state feedback y'_ref = K x, inner discrete PID on y'_ref - y'.
+    BAL_K_Y = "BAL_K_Y", "1/s", [-100.0, 100.0], 0.0, "Outer gain k_y on the ball position.";
+    BAL_K_TH = "BAL_K_TH", "m/s/rad", [-100.0, 100.0], 2.0, "Outer gain k_th on the tilt.";
+    BAL_K_YD = "BAL_K_YD", "1", [-100.0, 100.0], 1.1, "Outer gain k_y' on the ball speed.";
+    BAL_K_THD = "BAL_K_THD", "m/s/(rad/s)", [-100.0, 100.0], 0.05, "Outer gain k_th' on the tilt rate.";
+    BAL_KP = "BAL_KP", "steps/s/(m/s)", [0.0, 1.0e6], 4000.0, "Inner PID proportional gain K_P.";
+    BAL_KI = "BAL_KI", "steps/s/m", [0.0, 1.0e7], 40000.0, "Inner PID integral gain K_I.";
+    BAL_KD = "BAL_KD", "steps/s/(m/s^2)", [0.0, 1.0e5], 0.0, "Inner PID derivative gain K_D.";
+    BAL_I_MAX = "BAL_I_MAX", "steps/s", [0.0, 1.0e5], 8000.0, "Limit on the PID integral term.";
+    BAL_U_MAX = "BAL_U_MAX", "steps/s", [100.0, 1.0e5], 8000.0, "Limit on each planar command.";
+    ID_KP = "ID_KP", "steps/s/(m/s)", [0.0, 1.0e6], 4000.0, "P gain k_p replacing the PID when BAL_INNER = 1.";
+    BAL_INNER = "BAL_INNER", "enum", [0.0, 1.0], 0.0, "Inner loop of BALANCE: 0 PID, 1 P only (k_p = ID_KP).";
+    YAW_K = "YAW_K", "steps/s/(rad/s)", [0.0, 1.0e5], 600.0, "Yaw damping gain on the yaw rate.";
+    // LQR, designed on the ZOH-discretized model.
+    LQR_Q_Y = "LQR_Q_Y", "1/m^2", [0.0, 1.0e9], 20.0, "LQR state weight on the position.";
+    LQR_Q_TH = "LQR_Q_TH", "1/rad^2", [0.0, 1.0e9], 100.0, "LQR state weight on the tilt.";
+    LQR_Q_YD = "LQR_Q_YD", "s^2/m^2", [0.0, 1.0e9], 10.0, "LQR state weight on the ball speed.";
+    LQR_Q_THD = "LQR_Q_THD", "s^2/rad^2", [0.0, 1.0e9], 50.0, "LQR state weight on the tilt rate.";
+    LQR_R = "LQR_R", "(steps/s)^-2", [1.0e-12, 1.0e6], 1.0e-4, "LQR input weight.";
+    LQR_DELAY = "LQR_DELAY", "bool", [0.0, 1.0], 1.0, "Design the LQR on the model with one sample of input delay.";
+    // A model given by hand (the paper's p1..p8 per plane).
+    MDL_USE = "MDL_USE", "bool", [0.0, 1.0], 0.0, "Use the MDL_* parameters as the accepted model.";
+    MDL_X_P1 = "MDL_X_P1", "m/s^2/rad", [-1.0e6, 1.0e6], 0.0, "x plane model p1.";
+    MDL_X_P2 = "MDL_X_P2", "1/s", [-1.0e6, 1.0e6], 0.0, "x plane model p2.";
+    MDL_X_P3 = "MDL_X_P3", "m/s^2/(steps/s)", [-1.0e6, 1.0e6], 0.0, "x plane model p3.";
+    MDL_X_P4 = "MDL_X_P4", "1/s^2", [-1.0e6, 1.0e6], 0.0, "x plane model p4.";
+    MDL_X_P5 = "MDL_X_P5", "rad/m/s", [-1.0e6, 1.0e6], 0.0, "x plane model p5.";
+    MDL_X_P6 = "MDL_X_P6", "rad/s^2/(steps/s)", [-1.0e6, 1.0e6], 0.0, "x plane model p6.";
+    MDL_X_P7 = "MDL_X_P7", "m/s/rad", [-1.0e6, 1.0e6], 0.0, "x plane model p7.";
+    MDL_X_P8 = "MDL_X_P8", "1/s", [-1.0e6, 1.0e6], 0.0, "x plane model p8.";
+    MDL_Y_P1 = "MDL_Y_P1", "m/s^2/rad", [-1.0e6, 1.0e6], 0.0, "y plane model p1.";
+    MDL_Y_P2 = "MDL_Y_P2", "1/s", [-1.0e6, 1.0e6], 0.0, "y plane model p2.";
+    MDL_Y_P3 = "MDL_Y_P3", "m/s^2/(steps/s)", [-1.0e6, 1.0e6], 0.0, "y plane model p3.";
+    MDL_Y_P4 = "MDL_Y_P4", "1/s^2", [-1.0e6, 1.0e6], 0.0, "y plane model p4.";
+    MDL_Y_P5 = "MDL_Y_P5", "rad/m/s", [-1.0e6, 1.0e6], 0.0, "y plane model p5.";
+    MDL_Y_P6 = "MDL_Y_P6", "rad/s^2/(steps/s)", [-1.0e6, 1.0e6], 0.0, "y plane model p6.";
+    MDL_Y_P7 = "MDL_Y_P7", "m/s/rad", [-1.0e6, 1.0e6], 0.0, "y plane model p7.";
+    MDL_Y_P8 = "MDL_Y_P8", "1/s", [-1.0e6, 1.0e6], 0.0, "y plane model p8.";
+    // Arming and failsafes.
+    ARM_TILT_DEG = "ARM_TILT_DEG", "deg", [0.5, 20.0], 5.0, "Arming needs both tilts below this.";
+    FS_TILT_DEG = "FS_TILT_DEG", "deg", [1.0, 45.0], 20.0, "Tilt past this: motors off, mode FALLEN (latched until disarm).";
+    FS_HAL_TO_MS = "FS_HAL_TO_MS", "ms", [5.0, 2000.0], 20.0, "Sensor frames missing this long: motors stopped, disarmed.";
+    FS_NAN_TICKS = "FS_NAN_TICKS", "ticks", [1.0, 10000.0], 20.0, "Consecutive non-finite inputs before disarming.";
+}
+
+impl P {
+    /// The declaration.
+    pub fn spec(self) -> &'static ParamSpec {
+        &SPECS[self as usize]
+    }
+
+    /// The parameter of a name.
+    pub fn from_name(name: &str) -> Option<P> {
+        ALL.iter().copied().find(|p| p.spec().name == name)
+    }
+}
+
+/// The current values of every parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    values: Vec<f64>,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            values: SPECS.iter().map(|s| s.default).collect(),
+        }
+    }
+}
+
+impl Params {
+    /// The value of a parameter.
+    pub fn get(&self, p: P) -> f64 {
+        self.values[p as usize]
+    }
+
+    /// Sets a parameter after checking its range.
+    ///
+    /// # Errors
+    /// [`ParamError::OutOfRange`] with the allowed range.
+    pub fn set(&mut self, p: P, value: f64) -> Result<(), ParamError> {
+        let spec = p.spec();
+        if !(value.is_finite() && value >= spec.min && value <= spec.max) {
+            return Err(ParamError::OutOfRange {
+                name: spec.name,
+                value,
+                min: spec.min,
+                max: spec.max,
+                unit: spec.unit,
+            });
+        }
+        self.values[p as usize] = value;
+        Ok(())
+    }
+
+    /// Sets a parameter by name.
+    ///
+    /// # Errors
+    /// [`ParamError::Unknown`] or [`ParamError::OutOfRange`].
+    pub fn set_by_name(&mut self, name: &str, value: f64) -> Result<P, ParamError> {
+        let p = P::from_name(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        self.set(p, value)?;
+        Ok(p)
+    }
+
+    /// Reads a TOML file of `NAME = value` lines over the defaults.
+    ///
+    /// # Errors
+    /// [`ParamError`] naming the file and the bad parameter.
+    pub fn load(path: &Path) -> Result<Self, ParamError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ParamError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(&text).map_err(|e| match e {
+            ParamError::File { message, .. } => ParamError::File {
+                path: path.display().to_string(),
+                message,
+            },
+            other => ParamError::File {
+                path: path.display().to_string(),
+                message: other.to_string(),
+            },
+        })
+    }
+
+    /// Parses `NAME = value` TOML over the defaults.
+    ///
+    /// # Errors
+    /// [`ParamError`] for a parse error, an unknown name or an out-of-range value.
+    pub fn from_toml(text: &str) -> Result<Self, ParamError> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| ParamError::File {
+            path: String::new(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let mut params = Params::default();
+        for (name, value) in &table {
+            let number = match value {
+                toml::Value::Float(f) => *f,
+                toml::Value::Integer(i) => *i as f64,
+                toml::Value::Boolean(b) => f64::from(u8::from(*b)),
+                other => {
+                    return Err(ParamError::File {
+                        path: String::new(),
+                        message: format!("{name} must be a number, not {}", other.type_str()),
+                    });
+                }
+            };
+            params.set_by_name(name, number)?;
+        }
+        Ok(params)
+    }
+
+    /// The TOML text of every parameter (with its unit and description as comments).
+    pub fn to_toml(&self) -> String {
+        let mut out = String::from("# ballbot parameters (ballbot params lists them)\n");
+        for p in ALL {
+            let spec = p.spec();
+            let _ = writeln!(
+                out,
+                "{} = {:?}  # {} [{}]",
+                spec.name,
+                self.get(*p),
+                spec.description,
+                spec.unit
+            );
+        }
+        out
+    }
+
+    /// Writes [`Params::to_toml`] to a file.
+    ///
+    /// # Errors
+    /// [`ParamError::File`].
+    pub fn save(&self, path: &Path) -> Result<(), ParamError> {
+        std::fs::write(path, self.to_toml()).map_err(|e| ParamError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+
+    /// A table of every parameter for the terminal.
+    pub fn table(&self) -> String {
+        let mut out = format!(
+            "{:<16} {:>12} {:>12} {:>12}  {:<18} {}\n",
+            "NAME", "VALUE", "MIN", "MAX", "UNIT", "DESCRIPTION"
+        );
+        for p in ALL {
+            let s = p.spec();
+            let _ = writeln!(
+                out,
+                "{:<16} {:>12} {:>12} {:>12}  {:<18} {}",
+                s.name,
+                format!("{}", self.get(*p)),
+                format!("{}", s.min),
+                format!("{}", s.max),
+                s.unit,
+                s.description
+            );
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_fit_mavlink_and_defaults_fit_their_ranges() {
+        for spec in SPECS {
+            assert!(spec.name.len() <= 16, "{} is too long", spec.name);
+            assert!(
+                spec.min <= spec.default && spec.default <= spec.max,
+                "{}",
+                spec.name
+            );
+        }
+        let mut names: Vec<_> = SPECS.iter().map(|s| s.name).collect();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), SPECS.len(), "duplicate names");
+    }
+
+    #[test]
+    fn files_round_trip() {
+        let mut params = Params::default();
+        params.set(P::BAL_KP, 1234.5).unwrap();
+        let back = Params::from_toml(&params.to_toml()).unwrap();
+        assert_eq!(back, params);
+    }
+
+    #[test]
+    fn unknown_names_and_out_of_range_values_are_refused_with_the_range() {
+        let err = Params::from_toml("BAL_KPP = 3").unwrap_err().to_string();
+        assert!(err.contains("BAL_KPP"), "{err}");
+        let err = Params::from_toml("FS_TILT_DEG = 90")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("FS_TILT_DEG") && err.contains("1 to 45"),
+            "{err}"
+        );
+        let err = Params::from_toml("LQR_R = \"big\"")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("LQR_R"), "{err}");
+    }
+}

@@ -1,0 +1,245 @@
+//! The run report (DESIGN.md section 9): an interface that scripts and tests read, so fields
+//! are added, never renamed.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::design::LqrDesign;
+use crate::runtime::RunSummary;
+
+/// Balance quality after settling.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct BalanceReport {
+    /// Largest |tilt|, deg.
+    pub max_abs_tilt_deg: f64,
+    /// RMS tilt, deg.
+    pub rms_tilt_deg: f64,
+    /// Largest position excursion from the hold point in LQR, per plane, m.
+    pub max_abs_position_m: [f64; 2],
+}
+
+/// The plant's linearization of a plane.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+#[allow(non_snake_case)]
+pub struct TruthPlane {
+    /// `A`, rows.
+    pub A: [[f64; 4]; 4],
+    /// `B`.
+    pub B: [f64; 4],
+    /// `p1..p8`.
+    pub p: [f64; 8],
+}
+
+/// An LQR design.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+#[allow(non_snake_case)]
+pub struct LqrReport {
+    /// The gain (5 entries with the delay state).
+    pub K: Vec<f64>,
+    /// State weights.
+    pub Q: [f64; 4],
+    /// Input weight.
+    pub R: f64,
+    /// Largest closed-loop eigenvalue magnitude.
+    pub max_abs_eig: f64,
+    /// Riccati residual.
+    pub riccati_residual: f64,
+    /// Where the model came from.
+    pub model_source: String,
+    /// The model's `p1..p8`.
+    pub model_p: [f64; 8],
+}
+
+impl From<&LqrDesign> for LqrReport {
+    fn from(d: &LqrDesign) -> Self {
+        Self {
+            K: if d.with_delay {
+                d.k.to_vec()
+            } else {
+                d.k[..4].to_vec()
+            },
+            Q: d.q,
+            R: d.r,
+            max_abs_eig: d.max_abs_eig,
+            riccati_residual: d.residual,
+            model_source: d.source.name().to_string(),
+            model_p: d.model.p,
+        }
+    }
+}
+
+/// Tick timing.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TickReport {
+    /// Median, us.
+    pub us_p50: f64,
+    /// 99th percentile, us.
+    pub us_p99: f64,
+    /// Ticks over 1 ms.
+    pub overruns: u64,
+}
+
+/// A failsafe.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FailsafeReport {
+    /// Vehicle time, s.
+    pub t: f64,
+    /// What.
+    pub kind: String,
+    /// What was done.
+    pub action: String,
+}
+
+/// A refused command.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RefusalReport {
+    /// Vehicle time, s.
+    pub t: f64,
+    /// The command.
+    pub command: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// The report.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Report {
+    /// Format version.
+    pub version: u32,
+    /// Seed of the simulation.
+    pub seed: u64,
+    /// What ran.
+    pub mission: String,
+    /// The plant file.
+    pub plant: String,
+    /// Vehicle time, s.
+    pub sim_seconds: f64,
+    /// Wall time, s.
+    pub wall_seconds: f64,
+    /// sim / wall.
+    pub realtime_factor: f64,
+    /// Whether it fell.
+    pub fallen: bool,
+    /// Mode at the end.
+    pub final_mode: String,
+    /// SHA-256 of every motor command.
+    pub motor_command_hash: String,
+    /// Balance quality.
+    pub balance: BalanceReport,
+    /// SITL: the plant's linearization per plane.
+    pub truth: Option<BTreeMap<String, TruthPlane>>,
+    /// Identification results (none yet in this build).
+    pub identification: Vec<serde_json::Value>,
+    /// LQR designs per plane.
+    pub lqr: BTreeMap<String, LqrReport>,
+    /// Tracking results (none yet in this build).
+    pub tracking: Vec<serde_json::Value>,
+    /// MPC statistics (none yet in this build).
+    pub mpc: Option<serde_json::Value>,
+    /// Tick timing.
+    pub tick: TickReport,
+    /// Failsafes that fired.
+    pub failsafes: Vec<FailsafeReport>,
+    /// Commands refused.
+    pub refusals: Vec<RefusalReport>,
+    /// Frames that did not arrive in time.
+    pub frame_timeouts: u64,
+    /// Path of the flight log (none yet in this build).
+    pub log: Option<String>,
+}
+
+impl Report {
+    /// The parts a run summary fills.
+    pub fn from_summary(summary: &RunSummary, seed: u64, mission: &str, plant: &str) -> Self {
+        Self {
+            version: 1,
+            seed,
+            mission: mission.to_string(),
+            plant: plant.to_string(),
+            sim_seconds: summary.sim_seconds,
+            wall_seconds: summary.wall_seconds,
+            realtime_factor: summary.sim_seconds / summary.wall_seconds.max(1e-9),
+            fallen: summary.fallen,
+            final_mode: summary.final_mode.name().to_string(),
+            motor_command_hash: summary.motor_command_hash.clone(),
+            balance: BalanceReport {
+                max_abs_tilt_deg: summary.tilt_deg.max_abs(),
+                rms_tilt_deg: summary.tilt_deg.rms(),
+                max_abs_position_m: summary.max_abs_position,
+            },
+            truth: None,
+            identification: Vec::new(),
+            lqr: BTreeMap::new(),
+            tracking: Vec::new(),
+            mpc: None,
+            tick: TickReport {
+                us_p50: summary.tick.quantile(0.5),
+                us_p99: summary.tick.quantile(0.99),
+                overruns: summary.tick.overruns(),
+            },
+            failsafes: summary
+                .failsafes
+                .iter()
+                .map(|f| FailsafeReport {
+                    t: f.t,
+                    kind: f.kind.name().to_string(),
+                    action: f.action.name().to_string(),
+                })
+                .collect(),
+            refusals: summary
+                .refusals
+                .iter()
+                .map(|(t, c, why)| RefusalReport {
+                    t: *t,
+                    command: format!("{c:?}"),
+                    reason: why.to_string(),
+                })
+                .collect(),
+            frame_timeouts: summary.frame_timeouts,
+            log: None,
+        }
+    }
+
+    /// The terminal summary.
+    pub fn summary_text(&self) -> String {
+        let mut out = String::new();
+        out.push_str(&format!(
+            "ballbot {}: {:.1} s simulated in {:.2} s ({:.0}x real time), seed {}\n",
+            self.mission, self.sim_seconds, self.wall_seconds, self.realtime_factor, self.seed
+        ));
+        out.push_str(&format!(
+            "  final mode {}, fallen: {}, tilt after settling: max {:.3} deg, rms {:.3} deg\n",
+            self.final_mode, self.fallen, self.balance.max_abs_tilt_deg, self.balance.rms_tilt_deg
+        ));
+        for (plane, lqr) in &self.lqr {
+            out.push_str(&format!(
+                "  LQR {plane} ({} model): K = {:?}, max |eig| {:.5}\n",
+                lqr.model_source,
+                lqr.K.iter().map(|k| format!("{k:.4}")).collect::<Vec<_>>(),
+                lqr.max_abs_eig
+            ));
+        }
+        out.push_str(&format!(
+            "  tick: median {:.1} us, p99 {:.1} us, {} over 1 ms\n",
+            self.tick.us_p50, self.tick.us_p99, self.tick.overruns
+        ));
+        for f in &self.failsafes {
+            out.push_str(&format!(
+                "  failsafe at {:.2} s: {} -> {}\n",
+                f.t, f.kind, f.action
+            ));
+        }
+        for r in &self.refusals {
+            out.push_str(&format!(
+                "  refused at {:.2} s: {} ({})\n",
+                r.t, r.command, r.reason
+            ));
+        }
+        out.push_str(&format!(
+            "  motor command hash {}\n",
+            self.motor_command_hash
+        ));
+        out
+    }
+}

@@ -1,0 +1,274 @@
+//! Runs the core against a board: the HAL loop (one tick per sensor frame), commands from a
+//! schedule in vehicle time and from a channel (ground stations, missions), pacing, the
+//! hal-timeout failsafe, and the run's statistics.
+
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::Receiver;
+use hal::{Board, BoardError, Plane};
+
+use crate::design::{ModelSource, design_lqr};
+use crate::mode::{Command, Event, FailsafeAction, FailsafeKind, Mode};
+use crate::stats::{CommandHash, Magnitude, TickTimes};
+use crate::{Core, TickOutput};
+
+/// How fast a simulated run goes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Speed {
+    /// As fast as the machine allows (lockstep boards only).
+    Max,
+    /// This many times real time.
+    Factor(f64),
+}
+
+impl std::str::FromStr for Speed {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "max" {
+            return Ok(Speed::Max);
+        }
+        match s.parse::<f64>() {
+            Ok(k) if k.is_finite() && k > 0.0 => Ok(Speed::Factor(k)),
+            _ => Err(format!(
+                "`{s}` is not a speed: use max or a factor above zero, e.g. 1.0"
+            )),
+        }
+    }
+}
+
+/// A command at a vehicle time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scheduled {
+    /// Seconds after the first frame.
+    pub t: f64,
+    /// The command.
+    pub command: Command,
+}
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// Stop after this much vehicle time, s.
+    pub duration: f64,
+    /// Pacing.
+    pub speed: Speed,
+    /// Commands in vehicle time.
+    pub schedule: Vec<Scheduled>,
+    /// Stop the run when the body falls (SITL).
+    pub stop_on_fall: bool,
+    /// Balance statistics start this long after arming, s.
+    pub settle: f64,
+}
+
+/// A failsafe as it went into the report.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FailsafeRecord {
+    /// Vehicle time, s.
+    pub t: f64,
+    /// What.
+    pub kind: FailsafeKind,
+    /// What was done.
+    pub action: FailsafeAction,
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// Vehicle time run, s.
+    pub sim_seconds: f64,
+    /// Wall time, s.
+    pub wall_seconds: f64,
+    /// Whether the plant fell (SITL) or the core went FALLEN.
+    pub fallen: bool,
+    /// The mode at the end.
+    pub final_mode: Mode,
+    /// Hash of every motor command sent.
+    pub motor_command_hash: String,
+    /// |tilt| after settling (true tilt in SITL, measured otherwise), deg.
+    pub tilt_deg: Magnitude,
+    /// Largest ball position excursion from where LQR started holding, per plane, m.
+    pub max_abs_position: [f64; 2],
+    /// Tick timing.
+    pub tick: TickTimes,
+    /// Failsafes.
+    pub failsafes: Vec<FailsafeRecord>,
+    /// Refused commands with the reason.
+    pub refusals: Vec<(f64, Command, &'static str)>,
+    /// Frames that did not arrive in time.
+    pub frame_timeouts: u64,
+}
+
+/// Runs until the duration is reached.
+///
+/// # Errors
+/// A board error other than a frame timeout (which fires the failsafe and goes on).
+pub fn run(
+    board: &mut dyn Board,
+    core: &mut Core,
+    config: &RunConfig,
+    commands: Option<&Receiver<Command>>,
+    mut observe: impl FnMut(&TickOutput, &dyn Board),
+) -> Result<RunSummary, BoardError> {
+    let wall_start = Instant::now();
+    let mut first_time: Option<u64> = None;
+    let mut last_time = 0u64;
+    let mut hash = CommandHash::default();
+    let mut tick = TickTimes::new(1000.0);
+    let mut tilt = Magnitude::default();
+    let mut failsafes = Vec::new();
+    let mut refusals = Vec::new();
+    let mut pending: Vec<Command> = Vec::with_capacity(64);
+    let mut next_scheduled = 0usize;
+    let mut armed_at: Option<f64> = None;
+    let mut max_abs_position = [0.0f64; 2];
+    let mut frame_timeouts = 0u64;
+    let mut sim_seconds = 0.0;
+    loop {
+        let frame = match board.read_frame() {
+            Ok(frame) => frame,
+            Err(BoardError::Timeout(_)) => {
+                frame_timeouts += 1;
+                let (stop, events) = core.frames_lost(last_time);
+                board.write_command(&stop)?;
+                hash.add(&stop);
+                for event in events.iter() {
+                    if let Event::Failsafe(kind, action) = event {
+                        failsafes.push(FailsafeRecord {
+                            t: sim_seconds,
+                            kind: *kind,
+                            action: *action,
+                        });
+                    }
+                }
+                if wall_start.elapsed().as_secs_f64() > config.duration + 5.0 {
+                    break;
+                }
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let start = *first_time.get_or_insert(frame.time_us);
+        last_time = frame.time_us;
+        let t = (frame.time_us - start) as f64 * 1e-6;
+        sim_seconds = t;
+        if t > config.duration + 1e-9 {
+            break;
+        }
+        pending.clear();
+        while next_scheduled < config.schedule.len()
+            && config.schedule[next_scheduled].t <= t + 1e-9
+        {
+            pending.push(config.schedule[next_scheduled].command);
+            next_scheduled += 1;
+        }
+        if let Some(rx) = commands {
+            while pending.len() < pending.capacity() {
+                match rx.try_recv() {
+                    Ok(c) => pending.push(c),
+                    Err(_) => break,
+                }
+            }
+        }
+        let began = Instant::now();
+        let out = core.tick(&frame, &pending);
+        tick.record(began.elapsed().as_secs_f64() * 1e6);
+        board.write_command(&out.motor)?;
+        hash.add(&out.motor);
+        for event in out.events.iter() {
+            match event {
+                Event::Failsafe(kind, action) => {
+                    tracing::warn!(t, kind = kind.name(), action = action.name(), "failsafe");
+                    failsafes.push(FailsafeRecord {
+                        t,
+                        kind: *kind,
+                        action: *action,
+                    });
+                }
+                Event::ModeChanged { from, to } => {
+                    tracing::info!(t, from = from.name(), to = to.name(), "mode");
+                    if *to == Mode::Balance && *from == Mode::Idle {
+                        armed_at = Some(t);
+                    }
+                }
+                Event::Refused(command, why) => {
+                    tracing::warn!(t, ?command, why, "command refused");
+                    refusals.push((t, *command, *why));
+                }
+                Event::RedesignNeeded => redesign(core),
+                Event::Accepted(_) => {}
+            }
+        }
+        if let Some(armed) = armed_at
+            && core.armed()
+            && t >= armed + config.settle
+        {
+            let truth = board.plant().map(|p| [p.tilt(Plane::X), p.tilt(Plane::Y)]);
+            let tilts = truth.unwrap_or([out.telemetry.states[0][1], out.telemetry.states[1][1]]);
+            tilt.add(tilts[0].hypot(tilts[1]).to_degrees());
+            if matches!(core.mode(), Mode::Lqr | Mode::Track) {
+                for i in 0..2 {
+                    let drift = out.telemetry.states[i][0] - out.telemetry.position_ref[i];
+                    max_abs_position[i] = max_abs_position[i].max(drift.abs());
+                }
+            }
+        }
+        observe(&out, board);
+        if config.stop_on_fall && board.plant().is_some_and(|p| p.fallen()) {
+            break;
+        }
+        if let Speed::Factor(k) = config.speed {
+            let due = wall_start + Duration::from_secs_f64(t / k);
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+        }
+    }
+    let fallen = board.plant().is_some_and(|p| p.fallen()) || core.mode() == Mode::Fallen;
+    Ok(RunSummary {
+        sim_seconds,
+        wall_seconds: wall_start.elapsed().as_secs_f64(),
+        fallen,
+        final_mode: core.mode(),
+        motor_command_hash: hash.hex(),
+        tilt_deg: tilt,
+        max_abs_position,
+        tick,
+        failsafes,
+        refusals,
+        frame_timeouts,
+    })
+}
+
+/// Redesigns the installed LQRs after their weights changed.
+pub fn redesign(core: &mut Core) {
+    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
+    for plane in Plane::BOTH {
+        if let Some(old) = core.lqr(plane).copied() {
+            match design_lqr(&old.model, old.source, core.params(), ts) {
+                Ok(design) => core.set_lqr(plane, Some(design)),
+                Err(e) => {
+                    tracing::error!(plane = plane.name(), error = %e, "LQR redesign failed; keeping the old gain");
+                }
+            }
+        }
+    }
+}
+
+/// Installs a model in both planes (designing their LQRs).
+///
+/// # Errors
+/// The LQR error of the first plane that failed.
+pub fn install_model(
+    core: &mut Core,
+    models: [crate::PlanarModel; 2],
+    source: ModelSource,
+) -> Result<(), crate::lqr::LqrError> {
+    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
+    for plane in Plane::BOTH {
+        let design = design_lqr(&models[plane.index()], source, core.params(), ts)?;
+        core.set_lqr(plane, Some(design));
+    }
+    Ok(())
+}

@@ -1,0 +1,196 @@
+//! Software in the loop: the autopilot against the simulated plant in-process, in lockstep.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use hal::{Plane, Plant, PlantParams, SimBoard};
+
+use crate::design::{ModelSource, params_model};
+use crate::model::PlanarModel;
+use crate::report::{LqrReport, Report, TruthPlane};
+use crate::runtime::{RunConfig, Scheduled, Speed, install_model, run};
+use crate::{Command, Core, Mode, Params};
+
+/// What a SITL run does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scenario {
+    /// Nothing: wait for commands.
+    Idle,
+    /// Arm and hold in BALANCE (the double loop).
+    BalancePid,
+    /// Arm and hold in LQR.
+    BalanceLqr,
+    /// The paper's pipeline, as far as this build has it.
+    Pipeline,
+}
+
+impl Scenario {
+    /// Its name in the report.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scenario::Idle => "idle",
+            Scenario::BalancePid => "balance-pid",
+            Scenario::BalanceLqr => "balance-lqr",
+            Scenario::Pipeline => "paper-pipeline",
+        }
+    }
+
+    fn default_duration(self) -> f64 {
+        match self {
+            Scenario::Idle | Scenario::BalancePid | Scenario::BalanceLqr => 60.0,
+            Scenario::Pipeline => 40.0,
+        }
+    }
+}
+
+/// Options of a SITL run.
+#[derive(Debug, Clone)]
+pub struct SitlOptions {
+    /// What to do.
+    pub scenario: Scenario,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// Pacing.
+    pub speed: Speed,
+    /// Vehicle time, s (the scenario's default if absent).
+    pub duration: Option<f64>,
+    /// Plant file.
+    pub plant: Option<PathBuf>,
+    /// Parameter file.
+    pub params: Option<PathBuf>,
+    /// Tilt x, y at which the hand holds the body before arming, deg.
+    pub initial_tilt_deg: Option<[f64; 2]>,
+}
+
+impl Default for SitlOptions {
+    fn default() -> Self {
+        Self {
+            scenario: Scenario::Pipeline,
+            seed: 1,
+            speed: Speed::Max,
+            duration: None,
+            plant: None,
+            params: None,
+            initial_tilt_deg: None,
+        }
+    }
+}
+
+/// Why a SITL run could not start or went wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum SitlError {
+    /// The plant file.
+    #[error(transparent)]
+    Plant(#[from] hal::plant::PlantFileError),
+    /// The parameter file.
+    #[error(transparent)]
+    Params(#[from] crate::ParamError),
+    /// The LQR design.
+    #[error("cannot design the LQR: {0}")]
+    Lqr(#[from] crate::lqr::LqrError),
+    /// The board.
+    #[error(transparent)]
+    Board(#[from] hal::BoardError),
+}
+
+/// When the scenarios arm, s of vehicle time (the hand holds the body still until then while
+/// the gyro bias is measured).
+pub const ARM_AT: f64 = 0.2;
+
+/// Runs a SITL scenario and returns its report.
+///
+/// # Errors
+/// [`SitlError`] for a bad plant or parameter file or a failed design.
+pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
+    let mut plant_params = match &options.plant {
+        Some(path) => PlantParams::load(path)?,
+        None => PlantParams::default(),
+    };
+    if let Some(tilt) = options.initial_tilt_deg {
+        plant_params.sim.hold_tilt_deg = tilt;
+        plant_params.validate("--initial-tilt")?;
+    }
+    let params = match &options.params {
+        Some(path) => Params::load(path)?,
+        None => Params::default(),
+    };
+    let alpha = plant_params.wheel.latitude_deg.to_radians();
+    let plant = Plant::new(plant_params, options.seed);
+    let truth = plant.linearize();
+    let mut core = Core::new(params, alpha);
+    let duration = options
+        .duration
+        .unwrap_or(options.scenario.default_duration());
+    let mut schedule = Vec::new();
+    let needs_model = matches!(options.scenario, Scenario::BalanceLqr | Scenario::Pipeline);
+    if needs_model {
+        let from_params = [Plane::X, Plane::Y].map(|p| params_model(core.params(), p));
+        let (models, source) = match from_params {
+            [Some(x), Some(y)] => ([x, y], ModelSource::Params),
+            _ => {
+                let m = PlanarModel::from_ab(&truth.a, &truth.b);
+                ([m, m], ModelSource::Truth)
+            }
+        };
+        install_model(&mut core, models, source)?;
+    }
+    match options.scenario {
+        Scenario::Idle => {}
+        Scenario::BalancePid => schedule.push(Scheduled {
+            t: ARM_AT,
+            command: Command::Arm,
+        }),
+        Scenario::BalanceLqr => {
+            schedule.push(Scheduled {
+                t: ARM_AT,
+                command: Command::Arm,
+            });
+            schedule.push(Scheduled {
+                t: ARM_AT + 0.05,
+                command: Command::SetMode(Mode::Lqr),
+            });
+        }
+        Scenario::Pipeline => {
+            schedule.push(Scheduled {
+                t: ARM_AT,
+                command: Command::Arm,
+            });
+            schedule.push(Scheduled {
+                t: duration / 4.0,
+                command: Command::SetMode(Mode::Lqr),
+            });
+        }
+    }
+    let config = RunConfig {
+        duration,
+        speed: options.speed,
+        schedule,
+        stop_on_fall: true,
+        settle: 2.0,
+    };
+    let mut board = SimBoard::new(plant);
+    let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
+    let plant_name = options
+        .plant
+        .as_ref()
+        .map_or("default".to_string(), |p| p.display().to_string());
+    let mut report =
+        Report::from_summary(&summary, options.seed, options.scenario.name(), &plant_name);
+    let truth_plane = TruthPlane {
+        A: truth.a,
+        B: truth.b,
+        p: truth.paper_parameters(),
+    };
+    report.truth = Some(BTreeMap::from([
+        ("x".to_string(), truth_plane.clone()),
+        ("y".to_string(), truth_plane),
+    ]));
+    for plane in Plane::BOTH {
+        if let Some(design) = core.lqr(plane) {
+            report
+                .lqr
+                .insert(plane.name().to_string(), LqrReport::from(design));
+        }
+    }
+    Ok(report)
+}

@@ -1,0 +1,93 @@
+//! `ballbot-hal-sim`: the emulated microcontroller. It runs the simulated plant in real time (or
+//! in lockstep) behind the HAL dialect on a pseudo-terminal or a UDP port, so the autopilot can
+//! run against it as a separate process: `ballbot run --hal serial:PTY:921600`.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use hal::{Emulator, Pacing, Plant, PlantParams};
+use link::{Address, SerialTransport, Transport, UdpMode, UdpTransport};
+use serialport::SerialPort;
+
+/// The emulated ballbot microcontroller.
+#[derive(Debug, Parser)]
+#[command(name = "ballbot-hal-sim", version, about)]
+struct Cli {
+    /// Create a pseudo-terminal pair and print the path the autopilot should open.
+    #[arg(long, conflicts_with = "udp")]
+    pty: bool,
+    /// Listen on a UDP address instead (e.g. 127.0.0.1:14600); the autopilot connects with
+    /// `--hal udp:127.0.0.1:14600`.
+    #[arg(long)]
+    udp: Option<String>,
+    /// Step only when the autopilot has answered the last frame (reproducible, fast).
+    #[arg(long)]
+    lockstep: bool,
+    /// Plant file (TOML); the shipped default plant if absent.
+    #[arg(long)]
+    plant: Option<PathBuf>,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Stop after this many seconds of simulated time.
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    let params = match &cli.plant {
+        Some(path) => PlantParams::load(path)?,
+        None => PlantParams::default(),
+    };
+    let frames = cli
+        .duration
+        .map(|d| (d * f64::from(params.sim.frame_hz)).round() as u64);
+    let plant = Plant::new(params, cli.seed);
+    let transport: Box<dyn Transport> = if cli.pty {
+        let (master, slave) =
+            serialport::TTYPort::pair().context("cannot create a pseudo-terminal pair")?;
+        let path = slave.name().context("the pseudo-terminal has no name")?;
+        // The autopilot opens the slave by its path; ours must be closed (it is exclusive).
+        drop(slave);
+        println!("{path}");
+        Box::new(SerialTransport::from_port(Box::new(master)))
+    } else if let Some(udp) = &cli.udp {
+        let (host, port) = udp.rsplit_once(':').context("--udp takes HOST:PORT")?;
+        let address = Address::Udp {
+            mode: UdpMode::In,
+            host: host.to_string(),
+            port: port.parse().context("--udp: the port must be a number")?,
+        };
+        let transport = UdpTransport::open(&address)?;
+        println!("udpin:{}", transport.local_addr()?);
+        Box::new(transport)
+    } else {
+        bail!("say where to listen: --pty or --udp HOST:PORT");
+    };
+    use std::io::Write;
+    std::io::stdout().flush()?;
+    let pacing = if cli.lockstep {
+        Pacing::Lockstep {
+            stall: Duration::from_millis(100),
+        }
+    } else {
+        Pacing::RealTime
+    };
+    let mut emulator = Emulator::new(plant, transport, pacing);
+    let stop = Arc::new(AtomicBool::new(false));
+    let report = emulator.run(&stop, frames)?;
+    eprintln!(
+        "ballbot-hal-sim: {} frames sent, {} commands, {} unanswered, {} bad frames, fallen: {}",
+        report.frames_sent,
+        report.commands,
+        report.unanswered,
+        report.link.bad_frames(),
+        report.fallen
+    );
+    Ok(())
+}

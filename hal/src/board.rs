@@ -1,0 +1,38 @@
+//! The board: one sensor frame in, one motor command out.
+
+use std::time::Duration;
+
+/// What can go wrong talking to the board.
+#[derive(Debug, thiserror::Error)]
+pub enum BoardError {
+    /// No sensor frame arrived in time.
+    #[error("no sensor frame from the board for {0:?}")]
+    Timeout(Duration),
+    /// The link failed.
+    #[error(transparent)]
+    Link(#[from] link::LinkError),
+    /// The board is gone (the simulation ended, the peer closed).
+    #[error("the board has closed: {0}")]
+    Closed(String),
+}
+
+/// A board the autopilot runs against. Each frame read is answered by one command written; a
+/// simulated board steps its plant only once it has that command (lockstep).
+pub trait Board: Send {
+    /// Waits for the next sensor frame.
+    ///
+    /// # Errors
+    /// [`BoardError::Timeout`] when none arrives within the board's timeout, or a link error.
+    fn read_frame(&mut self) -> Result<crate::SensorFrame, BoardError>;
+
+    /// Sends the motor command answering the last frame.
+    ///
+    /// # Errors
+    /// A link error.
+    fn write_command(&mut self, command: &crate::MotorCommand) -> Result<(), BoardError>;
+
+    /// The plant behind a simulated board, for ground truth (`None` on real hardware).
+    fn plant(&self) -> Option<&crate::Plant> {
+        None
+    }
+}

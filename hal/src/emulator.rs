@@ -1,0 +1,170 @@
+//! The emulated microcontroller: the simulated plant behind the HAL dialect on a transport, so
+//! the autopilot can run against it as a separate process, as it would against the real board.
+
+use std::io;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use link::{FrameReader, FrameStats, FrameWriter, Transport};
+
+use crate::dialect::MavMessage;
+use crate::wire::{self, BOARD_COMPONENT, SYSTEM_ID};
+use crate::{MotorCommand, Plant};
+
+/// How the emulator keeps time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// A frame every period of the wall clock, whatever the autopilot does (like the real board).
+    RealTime,
+    /// The next frame only once the last one is answered (or `stall` has passed without an
+    /// answer, when the frame is sent again), so the run is as fast as the autopilot.
+    Lockstep {
+        /// How long to wait for an answer before sending the frame again.
+        stall: Duration,
+    },
+}
+
+/// What an emulator run did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EmulatorReport {
+    /// Frames sent.
+    pub frames_sent: u64,
+    /// Motor commands received.
+    pub commands: u64,
+    /// Frames that were not answered before the next one was due.
+    pub unanswered: u64,
+    /// Frames whose sending failed (a full pty buffer with nobody reading, say).
+    pub send_failures: u64,
+    /// The reader's counters.
+    pub link: FrameStats,
+    /// Whether the body had fallen when the run ended.
+    pub fallen: bool,
+}
+
+/// The microcontroller, emulated.
+pub struct Emulator {
+    plant: Plant,
+    transport: Box<dyn Transport>,
+    reader: FrameReader<MavMessage>,
+    writer: FrameWriter,
+    pacing: Pacing,
+    report: EmulatorReport,
+}
+
+fn peer_absent(err: &io::Error) -> bool {
+    // A pty whose other end nobody holds open reads as EIO on Linux.
+    err.raw_os_error() == Some(5)
+        || matches!(
+            err.kind(),
+            io::ErrorKind::ConnectionRefused | io::ErrorKind::BrokenPipe
+        )
+}
+
+impl Emulator {
+    /// An emulator of `plant` on `transport`.
+    pub fn new(plant: Plant, transport: Box<dyn Transport>, pacing: Pacing) -> Self {
+        Self {
+            plant,
+            transport,
+            reader: FrameReader::new(),
+            writer: FrameWriter::new(SYSTEM_ID, BOARD_COMPONENT),
+            pacing,
+            report: EmulatorReport::default(),
+        }
+    }
+
+    /// The plant (for truth after a run).
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    fn send_frame(&mut self) {
+        let frame = self.plant.frame();
+        let bytes = self.writer.encode(&wire::sensor_message(&frame));
+        match self.transport.send(bytes) {
+            Ok(()) => self.report.frames_sent += 1,
+            Err(_) => self.report.send_failures += 1,
+        }
+    }
+
+    /// Receives for at most `wait`; returns the newest motor command that arrived, if any.
+    fn receive(&mut self, wait: Duration) -> io::Result<Option<MotorCommand>> {
+        let mut newest = None;
+        let n = match self.transport.recv(self.reader.space(), wait) {
+            Ok(n) => n,
+            Err(err) if peer_absent(&err) => {
+                std::thread::sleep(wait.min(Duration::from_millis(5)));
+                0
+            }
+            Err(err) => return Err(err),
+        };
+        self.reader.fill(n);
+        while let Some(received) = self.reader.next_message() {
+            if let MavMessage::BALLBOT_MOTOR(data) = received.message {
+                self.report.commands += 1;
+                newest = Some(wire::motor_command(&data));
+            }
+        }
+        Ok(newest)
+    }
+
+    /// Runs until `stop` is set or `max_frames` frames have been sent.
+    ///
+    /// # Errors
+    /// An I/O error of the transport other than an absent peer.
+    pub fn run(
+        &mut self,
+        stop: &Arc<AtomicBool>,
+        max_frames: Option<u64>,
+    ) -> io::Result<EmulatorReport> {
+        let period = Duration::from_secs_f64(self.plant.params().frame_period());
+        let start = Instant::now();
+        let mut next_due = start;
+        self.send_frame();
+        let mut sent_at = Instant::now();
+        let mut answered = false;
+        while !stop.load(Ordering::Relaxed) {
+            if max_frames.is_some_and(|m| self.report.frames_sent + self.report.send_failures >= m)
+            {
+                break;
+            }
+            match self.pacing {
+                Pacing::Lockstep { stall } => {
+                    if let Some(command) = self.receive(Duration::from_millis(2))? {
+                        self.plant.command(&command);
+                        self.plant.step();
+                        self.send_frame();
+                        sent_at = Instant::now();
+                    } else if sent_at.elapsed() >= stall {
+                        // Nobody answered: say it again (a new autopilot may just have come).
+                        self.send_frame();
+                        sent_at = Instant::now();
+                    }
+                }
+                Pacing::RealTime => {
+                    next_due += period;
+                    loop {
+                        let now = Instant::now();
+                        if now >= next_due {
+                            break;
+                        }
+                        if let Some(command) = self.receive(next_due - now)? {
+                            self.plant.command(&command);
+                            answered = true;
+                        }
+                    }
+                    if !answered {
+                        self.report.unanswered += 1;
+                    }
+                    answered = false;
+                    self.plant.step();
+                    self.send_frame();
+                }
+            }
+        }
+        self.report.link = self.reader.stats();
+        self.report.fallen = self.plant.fallen();
+        Ok(self.report)
+    }
+}

@@ -1,0 +1,213 @@
+//! MAVLink 2 framing with counters: a resynchronising reader and a sequencing writer.
+//!
+//! The reader scans a byte stream for frames, checks each one's CRC against the dialect, and on
+//! a bad frame discards only its first byte, so that a frame starting inside the garbage is not
+//! lost. Every discarded byte and frame is counted: a link that loses frames must say so.
+
+use std::marker::PhantomData;
+
+use mavlink_core::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message, calculate_crc};
+
+const STX_V2: u8 = 0xFD;
+const HEADER_LEN: usize = 10; // STX, len, incompat, compat, seq, sysid, compid, msgid[3]
+const CRC_LEN: usize = 2;
+const SIGNATURE_LEN: usize = 13;
+const FLAG_SIGNED: u8 = 0x01;
+const MAX_FRAME: usize = HEADER_LEN + 255 + CRC_LEN + SIGNATURE_LEN;
+const BUFFER_LEN: usize = 8 * MAX_FRAME;
+
+/// What a reader has seen so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FrameStats {
+    /// Frames that passed the CRC and parsed.
+    pub frames: u64,
+    /// Candidate frames whose CRC did not match (corrupted, or of another dialect).
+    pub bad_crc: u64,
+    /// Frames with a good CRC whose payload did not parse (unknown id, bad enum value).
+    pub bad_payload: u64,
+    /// Frames with incompatibility flags we do not support.
+    pub unsupported: u64,
+    /// Bytes skipped while looking for the start of a frame.
+    pub skipped_bytes: u64,
+}
+
+impl FrameStats {
+    /// Frames lost to corruption of any kind.
+    pub fn bad_frames(&self) -> u64 {
+        self.bad_crc + self.bad_payload + self.unsupported
+    }
+}
+
+/// One received message with its header.
+#[derive(Debug, Clone)]
+pub struct Received<M> {
+    /// Sender, component and sequence.
+    pub header: MavHeader,
+    /// The parsed message.
+    pub message: M,
+    /// Whether the frame carried a signature (checked, if at all, by the layer above).
+    pub signed: bool,
+}
+
+/// Incremental MAVLink 2 reader for dialect `M`. It allocates its buffer once.
+pub struct FrameReader<M> {
+    buf: Box<[u8]>,
+    start: usize,
+    end: usize,
+    stats: FrameStats,
+    _dialect: PhantomData<fn() -> M>,
+}
+
+impl<M: Message> Default for FrameReader<M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<M: Message> FrameReader<M> {
+    /// An empty reader.
+    pub fn new() -> Self {
+        Self {
+            buf: vec![0; BUFFER_LEN].into_boxed_slice(),
+            start: 0,
+            end: 0,
+            stats: FrameStats::default(),
+            _dialect: PhantomData,
+        }
+    }
+
+    /// The counters so far.
+    pub fn stats(&self) -> FrameStats {
+        self.stats
+    }
+
+    /// Room left for [`FrameReader::fill`].
+    pub fn space(&mut self) -> &mut [u8] {
+        self.compact();
+        &mut self.buf[self.end..]
+    }
+
+    /// Marks `n` bytes written into [`FrameReader::space`] as received.
+    pub fn fill(&mut self, n: usize) {
+        self.end = (self.end + n).min(self.buf.len());
+    }
+
+    /// Appends received bytes. When the buffer is full the oldest bytes are dropped and counted.
+    pub fn push(&mut self, mut bytes: &[u8]) {
+        while !bytes.is_empty() {
+            if self.space().is_empty() {
+                // Nothing in a full buffer parsed: drop the oldest half.
+                let drop = self.buf.len() / 2;
+                self.stats.skipped_bytes += drop as u64;
+                self.start += drop;
+                continue;
+            }
+            let space = self.space();
+            let n = space.len().min(bytes.len());
+            space[..n].copy_from_slice(&bytes[..n]);
+            self.fill(n);
+            bytes = &bytes[n..];
+        }
+    }
+
+    fn compact(&mut self) {
+        if self.start == self.end {
+            self.start = 0;
+            self.end = 0;
+        } else if self.start > 0 && self.end == self.buf.len() {
+            self.buf.copy_within(self.start..self.end, 0);
+            self.end -= self.start;
+            self.start = 0;
+        }
+    }
+
+    /// The next whole message in the buffer, if any.
+    pub fn next_message(&mut self) -> Option<Received<M>> {
+        loop {
+            let pending = &self.buf[self.start..self.end];
+            let Some(stx) = pending.iter().position(|b| *b == STX_V2) else {
+                self.stats.skipped_bytes += pending.len() as u64;
+                self.start = self.end;
+                return None;
+            };
+            self.stats.skipped_bytes += stx as u64;
+            self.start += stx;
+            let frame = &self.buf[self.start..self.end];
+            if frame.len() < HEADER_LEN {
+                return None;
+            }
+            let payload_len = usize::from(frame[1]);
+            let incompat = frame[2];
+            if incompat & !FLAG_SIGNED != 0 {
+                self.stats.unsupported += 1;
+                self.start += 1;
+                continue;
+            }
+            let signed = incompat & FLAG_SIGNED != 0;
+            let total = HEADER_LEN + payload_len + CRC_LEN + if signed { SIGNATURE_LEN } else { 0 };
+            if frame.len() < total {
+                return None;
+            }
+            let msgid = u32::from_le_bytes([frame[7], frame[8], frame[9], 0]);
+            let crc_at = HEADER_LEN + payload_len;
+            let expected = u16::from_le_bytes([frame[crc_at], frame[crc_at + 1]]);
+            let actual = calculate_crc(&frame[1..crc_at], M::extra_crc(msgid));
+            if actual != expected {
+                self.stats.bad_crc += 1;
+                self.start += 1;
+                continue;
+            }
+            let header = MavHeader {
+                sequence: frame[4],
+                system_id: u32::from(frame[5]),
+                component_id: frame[6],
+            };
+            let parsed = M::parse(MavlinkVersion::V2, msgid, &frame[HEADER_LEN..crc_at]);
+            self.start += total;
+            match parsed {
+                Ok(message) => {
+                    self.stats.frames += 1;
+                    return Some(Received {
+                        header,
+                        message,
+                        signed,
+                    });
+                }
+                Err(_) => self.stats.bad_payload += 1,
+            }
+        }
+    }
+}
+
+/// Encodes messages as MAVLink 2 frames from one system and component, numbering them.
+pub struct FrameWriter {
+    system_id: u8,
+    component_id: u8,
+    sequence: u8,
+    raw: MAVLinkV2MessageRaw,
+}
+
+impl FrameWriter {
+    /// A writer for `system_id`/`component_id`.
+    pub fn new(system_id: u8, component_id: u8) -> Self {
+        Self {
+            system_id,
+            component_id,
+            sequence: 0,
+            raw: MAVLinkV2MessageRaw::new(),
+        }
+    }
+
+    /// Encodes one message; the returned bytes are valid until the next call.
+    pub fn encode<M: Message>(&mut self, message: &M) -> &[u8] {
+        let header = MavHeader {
+            system_id: u32::from(self.system_id),
+            component_id: self.component_id,
+            sequence: self.sequence,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.raw = MAVLinkV2MessageRaw::new();
+        self.raw.serialize_message(header, message);
+        self.raw.raw_bytes()
+    }
+}

@@ -1,0 +1,22 @@
+//! MAVLink transports and framing.
+//!
+//! This crate knows nothing of the robot: it moves MAVLink 2 frames of any dialect over a byte
+//! transport (serial, UDP) named by an address string, and counts what it had to throw away.
+//! The HAL link to the microcontroller and the ground-station endpoints both stand on it.
+
+mod address;
+mod error;
+mod framing;
+mod serial;
+mod transport;
+mod udp;
+
+pub use address::{Address, UdpMode};
+pub use error::LinkError;
+pub use framing::{FrameReader, FrameStats, FrameWriter, Received};
+pub use serial::SerialTransport;
+pub use transport::{Transport, open};
+pub use udp::UdpTransport;
+
+/// The MAVLink core types this crate speaks in, re-exported so dialect crates agree on them.
+pub use mavlink_core;
