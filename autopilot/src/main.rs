@@ -205,6 +205,7 @@ fn main() -> Result<()> {
                 schedule,
                 stop_on_fall: false,
                 settle: 2.0,
+                give_up_after: None,
             };
             let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
             let mut report_data = Report::from_summary(&summary, 0, "run", &address.to_string());

@@ -59,6 +59,9 @@ pub struct RunConfig {
     pub stop_on_fall: bool,
     /// Balance statistics start this long after arming, s.
     pub settle: f64,
+    /// End the run when no frame has come for this long (`None`: keep waiting, sending stop
+    /// commands, as on the robot).
+    pub give_up_after: Option<Duration>,
 }
 
 /// A failsafe as it went into the report.
@@ -124,6 +127,7 @@ pub fn run(
     let mut max_abs_position = [0.0f64; 2];
     let mut frame_timeouts = 0u64;
     let mut sim_seconds = 0.0;
+    let mut last_frame_at = Instant::now();
     loop {
         let frame = match board.read_frame() {
             Ok(frame) => frame,
@@ -141,13 +145,17 @@ pub fn run(
                         });
                     }
                 }
-                if wall_start.elapsed().as_secs_f64() > config.duration + 5.0 {
+                if config
+                    .give_up_after
+                    .is_some_and(|limit| last_frame_at.elapsed() >= limit)
+                {
                     break;
                 }
                 continue;
             }
             Err(e) => return Err(e),
         };
+        last_frame_at = Instant::now();
         let start = *first_time.get_or_insert(frame.time_us);
         last_time = frame.time_us;
         let t = (frame.time_us - start) as f64 * 1e-6;

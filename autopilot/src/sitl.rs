@@ -167,6 +167,7 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
         schedule,
         stop_on_fall: true,
         settle: 2.0,
+        give_up_after: None,
     };
     let mut board = SimBoard::new(plant);
     let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;

@@ -10,7 +10,7 @@ use link::{FrameReader, FrameStats, FrameWriter, Transport};
 
 use crate::dialect::MavMessage;
 use crate::wire::{self, BOARD_COMPONENT, SYSTEM_ID};
-use crate::{MotorCommand, Plant};
+use crate::{MotorCommand, Plane, Plant};
 
 /// How the emulator keeps time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -26,7 +26,7 @@ pub enum Pacing {
 }
 
 /// What an emulator run did.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EmulatorReport {
     /// Frames sent.
     pub frames_sent: u64,
@@ -40,6 +40,8 @@ pub struct EmulatorReport {
     pub link: FrameStats,
     /// Whether the body had fallen when the run ended.
     pub fallen: bool,
+    /// Largest true |tilt| of either plane from 2 s after the hand let go, deg.
+    pub settled_max_tilt_deg: f64,
 }
 
 /// The microcontroller, emulated.
@@ -50,6 +52,7 @@ pub struct Emulator {
     writer: FrameWriter,
     pacing: Pacing,
     report: EmulatorReport,
+    released_at_us: Option<u64>,
 }
 
 fn peer_absent(err: &io::Error) -> bool {
@@ -71,6 +74,7 @@ impl Emulator {
             writer: FrameWriter::new(SYSTEM_ID, BOARD_COMPONENT),
             pacing,
             report: EmulatorReport::default(),
+            released_at_us: None,
         }
     }
 
@@ -80,11 +84,25 @@ impl Emulator {
     }
 
     fn send_frame(&mut self) {
+        self.watch_tilt();
         let frame = self.plant.frame();
         let bytes = self.writer.encode(&wire::sensor_message(&frame));
         match self.transport.send(bytes) {
             Ok(()) => self.report.frames_sent += 1,
             Err(_) => self.report.send_failures += 1,
+        }
+    }
+
+    fn watch_tilt(&mut self) {
+        let now = self.plant.time_us();
+        if self.plant.held() {
+            self.released_at_us = None;
+            return;
+        }
+        let released = *self.released_at_us.get_or_insert(now);
+        if now >= released + 2_000_000 && !self.plant.fallen() {
+            let tilt = [Plane::X, Plane::Y].map(|p| self.plant.tilt(p).abs().to_degrees());
+            self.report.settled_max_tilt_deg = self.report.settled_max_tilt_deg.max(tilt[0].max(tilt[1]));
         }
     }
 

@@ -1,0 +1,87 @@
+//! The `ballbot` binary as a user runs it.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn ballbot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ballbot"))
+        .args(args)
+        .output()
+        .expect("ballbot runs")
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ballbot-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn report(path: &PathBuf) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn the_same_seed_gives_the_same_motor_commands() {
+    let run = |seed: &str, name: &str| {
+        let path = temp(name);
+        let args = ["sitl", "--balance", "lqr", "--seed", seed, "--speed", "max", "--duration", "20"];
+        let out = ballbot(&[&args[..], &["--report", path.to_str().unwrap()]].concat());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        report(&path)
+    };
+    let a = run("7", "a.json");
+    let b = run("7", "b.json");
+    let c = run("8", "c.json");
+    assert_eq!(a["motor_command_hash"], b["motor_command_hash"]);
+    assert_ne!(a["motor_command_hash"], c["motor_command_hash"]);
+    assert_eq!(a["final_mode"], "LQR");
+    assert_eq!(a["fallen"], false);
+    for field in ["version", "seed", "mission", "plant", "sim_seconds", "wall_seconds", "realtime_factor",
+        "balance", "truth", "lqr", "tick", "failsafes"] {
+        assert!(a.get(field).is_some(), "report field {field}");
+    }
+    assert_eq!(a["lqr"]["y"]["K"].as_array().unwrap().len(), 5);
+}
+
+#[test]
+fn a_bad_params_file_is_refused_with_the_name_and_range() {
+    let path = temp("bad-params.toml");
+    std::fs::write(&path, "FS_TILT_DEG = 90\n").unwrap();
+    let out = ballbot(&["sitl", "--balance", "pid", "--params", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("FS_TILT_DEG") && err.contains("1 to 45"), "{err}");
+    std::fs::write(&path, "NO_SUCH_PARAM = 1\n").unwrap();
+    let out = ballbot(&["params", "--params", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("NO_SUCH_PARAM"));
+}
+
+#[test]
+fn a_bad_plant_file_is_refused_naming_the_field() {
+    let path = temp("bad-plant.toml");
+    let text = hal::plant::DEFAULT_PLANT_TOML.replace("mass = 3.6", "mass = -3.6");
+    std::fs::write(&path, text).unwrap();
+    let out = ballbot(&["sitl", "--balance", "pid", "--plant", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("ball.mass"), "{err}");
+}
+
+#[test]
+fn a_missing_serial_device_is_named() {
+    let out = ballbot(&["run", "--hal", "serial:/dev/nonexistent:921600", "--duration", "1"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/dev/nonexistent"), "{err}");
+}
+
+#[test]
+fn params_lists_every_parameter() {
+    let out = ballbot(&["params"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for spec in autopilot::params::SPECS {
+        assert!(text.contains(spec.name), "{} missing", spec.name);
+    }
+}

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Runs every test: formatting, lints, the Rust unit and integration tests, and the interop tests
+# against the real pymavlink (in a virtual environment this script creates in .venv).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== cargo fmt"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets -- -D warnings
+echo "== cargo test"
+cargo test --workspace
+echo "== python interop tests"
+if [ ! -x .venv/bin/python ]; then
+  python3 -m venv .venv
+fi
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+cargo build --quiet -p hal --bin ballbot-hal-sim
+BALLBOT_BIN_DIR="$PWD/target/debug" .venv/bin/python -m pytest -q tests/python
