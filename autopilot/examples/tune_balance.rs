@@ -26,6 +26,7 @@ fn trial(set: &[(P, f64)], seconds: f64) -> (bool, f64, f64) {
         stop_on_fall: true,
         settle: 2.0,
         give_up_after: None,
+        identify: Default::default(),
     };
     let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
     (

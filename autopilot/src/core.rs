@@ -9,6 +9,8 @@ use hal::{Kinematics, MotorCommand, PlanarCommand, Plane, SensorFrame, SensorSta
 use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
 use crate::control::{DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper};
 use crate::design::LqrDesign;
+use crate::identify::experiment::{InnerRecord, LoopRecord};
+use crate::identify::multisine::{self, Multisine, Phases};
 use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode};
 use crate::params::{P, Params};
 
@@ -24,6 +26,11 @@ struct Gains {
     hal_timeout_us: u64,
     nan_ticks: u32,
     period: f64,
+    id_alpha: f64,
+    id_planes: [bool; 2],
+    id_length: f64,
+    id_lead_in: f64,
+    id_phases: Phases,
 }
 
 impl Gains {
@@ -67,6 +74,18 @@ impl Gains {
             hal_timeout_us: (p.get(P::FS_HAL_TO_MS) * 1000.0) as u64,
             nan_ticks: p.get(P::FS_NAN_TICKS) as u32,
             period: 1.0 / p.get(P::LOOP_HZ),
+            id_alpha: p.get(P::ID_ALPHA),
+            id_planes: {
+                let planes = p.get(P::ID_PLANES).round() as u32;
+                [planes & 1 != 0, planes & 2 != 0]
+            },
+            id_length: p.get(P::ID_PERIODS).round() * multisine::PERIOD,
+            id_lead_in: p.get(P::ID_LEAD_S),
+            id_phases: if p.get(P::ID_PHASES) >= 0.5 {
+                Phases::Schroeder
+            } else {
+                Phases::Zero
+            },
         }
     }
 }
@@ -94,6 +113,29 @@ pub struct Telemetry {
     pub speed_ref: [f64; 2],
     /// `dt` used, s.
     pub dt: f64,
+    /// The excitation `d` added to the speed error per plane, m/s.
+    pub excitation: [f64; 2],
+    /// IDENTIFY is recording this tick.
+    pub recording: bool,
+    /// The inner loop's speed error (with `d`) per plane, m/s.
+    pub inner_error: [f64; 2],
+    /// The inner PID's integral per plane, m.
+    pub inner_integral: [f64; 2],
+}
+
+/// A running IDENTIFY: which planes, their multisines, and when it started.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Excitation {
+    /// Excited planes (x, y).
+    pub planes: [bool; 2],
+    /// The multisine of each plane.
+    pub multisine: [Multisine; 2],
+    /// Frame time at the start, us.
+    pub start_us: u64,
+    /// Excitation before the recording starts, s.
+    pub lead_in: f64,
+    /// Recording length, s.
+    pub length: f64,
 }
 
 /// The result of a tick.
@@ -124,6 +166,9 @@ pub struct Core {
     bad_inputs: u32,
     position_ref: [f64; 2],
     last_states: PlanarStates,
+    excitation: Option<Excitation>,
+    last_d: [f64; 2],
+    recording: bool,
 }
 
 fn finite_frame(frame: &SensorFrame) -> bool {
@@ -153,6 +198,31 @@ impl Core {
             bad_inputs: 0,
             position_ref: [0.0; 2],
             last_states: [[0.0; 4]; 2],
+            excitation: None,
+            last_d: [0.0; 2],
+            recording: false,
+        }
+    }
+
+    /// The running (or last started) IDENTIFY.
+    pub fn excitation(&self) -> Option<&Excitation> {
+        self.excitation.as_ref()
+    }
+
+    /// The BALANCE loop as it runs now, for the identification record.
+    pub fn loop_record(&self) -> LoopRecord {
+        let g = &self.gains.balance;
+        LoopRecord {
+            k: g.k,
+            inner: match g.inner {
+                InnerLoop::Pid(pid) => InnerRecord::Pid {
+                    kp: pid.kp,
+                    ki: pid.ki,
+                    kd: pid.kd,
+                },
+                InnerLoop::P(kp) => InnerRecord::P { kp },
+            },
+            u_max: self.gains.u_max,
         }
     }
 
@@ -256,15 +326,31 @@ impl Core {
                 match mode {
                     Mode::Idle => return self.disarm(events),
                     Mode::Balance => {}
+                    Mode::Identify if self.mode != Mode::Balance => {
+                        return refuse(events, "IDENTIFY starts from BALANCE");
+                    }
                     Mode::Identify => {
-                        return refuse(events, "IDENTIFY is not available in this build yet");
+                        let g = &self.gains;
+                        let excited = |i: usize, offset| {
+                            Multisine::paper(g.id_alpha, offset, g.id_phases)
+                                .scaled_if(g.id_planes[i])
+                        };
+                        // Both planes at once: x on lines one bin above y's, so they never collide.
+                        let both = g.id_planes[0] && g.id_planes[1];
+                        self.excitation = Some(Excitation {
+                            planes: g.id_planes,
+                            multisine: [excited(0, u32::from(both)), excited(1, 0)],
+                            start_us: frame.time_us,
+                            lead_in: g.id_lead_in,
+                            length: g.id_length,
+                        });
                     }
                     Mode::Lqr if !self.model_accepted() => {
-                        return refuse(events, "LQR needs an accepted model of both planes");
+                        return refuse(events, "LQR needs an accepted model");
                     }
                     Mode::Lqr => {}
                     Mode::Track if !self.model_accepted() => {
-                        return refuse(events, "TRACK needs an accepted model of both planes");
+                        return refuse(events, "TRACK needs an accepted model");
                     }
                     Mode::Track => {
                         return refuse(
@@ -382,11 +468,26 @@ impl Core {
             self.set_mode(Mode::Fallen, &mut events);
         }
 
+        self.last_d = [0.0; 2];
+        self.recording = false;
+        if self.mode == Mode::Identify
+            && let Some(ex) = self.excitation
+        {
+            let t = frame.time_us.saturating_sub(ex.start_us) as f64 * 1e-6;
+            if t >= ex.lead_in + ex.length - 1e-9 {
+                events.push(Event::IdentifyDone);
+                self.set_mode(Mode::Balance, &mut events);
+            } else {
+                self.last_d = [ex.multisine[0].value(t), ex.multisine[1].value(t)];
+                self.recording = t >= ex.lead_in - 1e-9;
+            }
+        }
+
         let mut planar = [0.0; 2];
         match self.mode {
             Mode::Balance | Mode::Identify => {
                 for i in 0..2 {
-                    planar[i] = self.balance[i].update(&g.balance, &states[i], 0.0, dt);
+                    planar[i] = self.balance[i].update(&g.balance, &states[i], self.last_d[i], dt);
                 }
             }
             Mode::Lqr | Mode::Track => {
@@ -395,6 +496,8 @@ impl Core {
                         let s = &states[i];
                         let error = [s[0] - self.position_ref[i], s[1], s[2], s[3]];
                         planar[i] = self.feedback[i].update(&design.k, &error, 0.0);
+                    } else {
+                        planar[i] = self.balance[i].update(&g.balance, &states[i], 0.0, dt);
                     }
                 }
             }
@@ -456,6 +559,16 @@ impl Core {
                 self.balance[1].status().speed_ref,
             ],
             dt,
+            excitation: self.last_d,
+            recording: self.recording,
+            inner_error: [
+                self.balance[0].status().error,
+                self.balance[1].status().error,
+            ],
+            inner_integral: [
+                self.balance[0].status().integral,
+                self.balance[1].status().integral,
+            ],
         }
     }
 }

@@ -7,6 +7,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
+use autopilot::identify::experiment::Experiment;
+use autopilot::identify::{IdentifySettings, identify_plane};
 use autopilot::report::{LqrReport, Report};
 use autopilot::runtime::{RunConfig, Scheduled, Speed, install_model, run};
 use autopilot::sitl::{ARM_AT, Scenario, SitlOptions, run_sitl};
@@ -33,6 +35,16 @@ enum BalanceWith {
     Lqr,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum IdentifyPlanes {
+    /// The x plane.
+    X,
+    /// The y plane (the paper's).
+    Y,
+    /// Both at once, on lines that do not collide.
+    Both,
+}
+
 #[derive(Debug, Subcommand)]
 enum Cmd {
     /// Software in the loop: the autopilot against the simulated plant. With no shortcut flag
@@ -42,8 +54,14 @@ enum Cmd {
         #[arg(long, conflicts_with = "balance")]
         idle: bool,
         /// Arm and hold in BALANCE (pid) or in LQR (lqr).
-        #[arg(long, value_enum)]
+        #[arg(long, value_enum, conflicts_with = "identify")]
         balance: Option<BalanceWith>,
+        /// Balance, excite x, y or both, identify, switch to LQR if accepted, hold 30 s.
+        #[arg(long, value_enum)]
+        identify: Option<IdentifyPlanes>,
+        /// Write IDENTIFY's recording to this file (for `ballbot identify`).
+        #[arg(long)]
+        experiment: Option<PathBuf>,
         /// Vehicle seconds to run.
         #[arg(long)]
         duration: Option<f64>,
@@ -83,6 +101,21 @@ enum Cmd {
         /// Write the JSON run report here.
         #[arg(long)]
         report: Option<PathBuf>,
+    },
+    /// Identify the model again, offline, from a recorded IDENTIFY run (the experiment file
+    /// `ballbot sitl --identify y --experiment FILE` or an IDENTIFY on the robot wrote).
+    Identify {
+        /// The experiment file.
+        experiment: PathBuf,
+        /// Only this plane (x or y).
+        #[arg(long)]
+        plane: Option<String>,
+        /// Write identification.json and identification.md here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Parameter file (LQR weights, ID_FIT_MIN).
+        #[arg(long)]
+        params: Option<PathBuf>,
     },
     /// List the parameters (name, value, range, unit, description).
     Params {
@@ -126,6 +159,8 @@ fn main() -> Result<()> {
         Cmd::Sitl {
             idle,
             balance,
+            identify,
+            experiment,
             duration,
             seed,
             speed,
@@ -134,16 +169,19 @@ fn main() -> Result<()> {
             initial_tilt,
             report,
         } => {
-            let scenario = match (idle, balance) {
-                (true, _) => Scenario::Idle,
-                (false, Some(BalanceWith::Pid)) => Scenario::BalancePid,
-                (false, Some(BalanceWith::Lqr)) => Scenario::BalanceLqr,
-                (false, None) => Scenario::Pipeline,
+            let scenario = match (idle, balance, identify) {
+                (true, _, _) => Scenario::Idle,
+                (false, Some(BalanceWith::Pid), _) => Scenario::BalancePid,
+                (false, Some(BalanceWith::Lqr), _) => Scenario::BalanceLqr,
+                (false, None, Some(IdentifyPlanes::X)) => Scenario::Identify([true, false]),
+                (false, None, Some(IdentifyPlanes::Y)) => Scenario::Identify([false, true]),
+                (false, None, Some(IdentifyPlanes::Both)) => Scenario::Identify([true, true]),
+                (false, None, None) => Scenario::Pipeline,
             };
             if scenario == Scenario::Pipeline {
                 eprintln!(
-                    "note: this build runs the pipeline's balance and LQR stages; identification \
-                     and MPC tracking are not built yet, so the LQR uses the plant's own linearization"
+                    "note: this build runs the pipeline's balance, identification and LQR stages; \
+                     MPC tracking (TRACK) is not built yet, so the run ends holding in LQR"
                 );
             }
             let initial_tilt_deg = initial_tilt.map(|v| [v[0], v.get(1).copied().unwrap_or(0.0)]);
@@ -155,6 +193,7 @@ fn main() -> Result<()> {
                 plant,
                 params,
                 initial_tilt_deg,
+                experiment,
             };
             let report_data = run_sitl(&options)?;
             write_report(&report_data, report.as_ref())?;
@@ -206,6 +245,7 @@ fn main() -> Result<()> {
                 stop_on_fall: false,
                 settle: 2.0,
                 give_up_after: None,
+                identify: Default::default(),
             };
             let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
             let mut report_data = Report::from_summary(&summary, 0, "run", &address.to_string());
@@ -224,6 +264,53 @@ fn main() -> Result<()> {
                 stats.bad_frames(),
                 stats.skipped_bytes
             );
+        }
+        Cmd::Identify {
+            experiment,
+            plane,
+            out,
+            params,
+        } => {
+            let params = match &params {
+                Some(path) => Params::load(path)?,
+                None => Params::default(),
+            };
+            let data = Experiment::load(&experiment)?;
+            if let Some(plane) = &plane
+                && !data.planes.iter().any(|r| &r.plane == plane)
+            {
+                let have: Vec<_> = data.planes.iter().map(|r| r.plane.as_str()).collect();
+                anyhow::bail!("the experiment has no plane `{plane}` (it has {have:?})");
+            }
+            let settings = IdentifySettings {
+                fit_min: params.get(autopilot::P::ID_FIT_MIN),
+                ..IdentifySettings::default()
+            };
+            let mut results = Vec::new();
+            for record in data
+                .planes
+                .iter()
+                .filter(|r| plane.as_ref().is_none_or(|p| &r.plane == p))
+            {
+                let result = identify_plane(&data, record, &params, &settings, None, None);
+                results.push((record.plane.clone(), result));
+            }
+            let markdown = autopilot::identify::summary::markdown(&results, None);
+            print!("{markdown}");
+            if let Some(dir) = out {
+                std::fs::create_dir_all(&dir)
+                    .with_context(|| format!("cannot create {}", dir.display()))?;
+                let outcomes: Vec<_> = results
+                    .into_iter()
+                    .map(|(plane, result)| autopilot::runtime::IdentifyOutcome { plane, result })
+                    .collect();
+                let json = serde_json::to_string_pretty(&autopilot::sitl::identification_entries(
+                    &outcomes,
+                ))?;
+                std::fs::write(dir.join("identification.json"), json)?;
+                std::fs::write(dir.join("identification.md"), markdown)?;
+                println!("written to {}", dir.display());
+            }
         }
         Cmd::Params { params, save } => {
             let values = match &params {

@@ -130,6 +130,8 @@ pub enum Event {
     Failsafe(FailsafeKind, FailsafeAction),
     /// A parameter that the LQR design depends on changed: redesign before the next tick.
     RedesignNeeded,
+    /// IDENTIFY finished its recording and went back to BALANCE: identify now.
+    IdentifyDone,
 }
 
 /// The events of one tick, in a fixed-size list (the tick does not allocate).

@@ -93,6 +93,13 @@ declare_params! {
     ID_KP = "ID_KP", "steps/s/(m/s)", [0.0, 1.0e6], 4000.0, "P gain k_p replacing the PID when BAL_INNER = 1.";
     BAL_INNER = "BAL_INNER", "enum", [0.0, 1.0], 0.0, "Inner loop of BALANCE: 0 PID, 1 P only (k_p = ID_KP).";
     YAW_K = "YAW_K", "steps/s/(rad/s)", [0.0, 1.0e5], 600.0, "Yaw damping gain on the yaw rate.";
+    // IDENTIFY: the multisine added to the speed error of the excited planes.
+    ID_ALPHA = "ID_ALPHA", "1", [0.0, 100.0], 4.0, "Multisine scale alpha (1: the paper's amplitudes in cm/s).";
+    ID_PLANES = "ID_PLANES", "enum", [1.0, 3.0], 2.0, "Planes IDENTIFY excites: 1 x, 2 y, 3 both (x on lines shifted by 0.01 Hz).";
+    ID_PERIODS = "ID_PERIODS", "periods", [2.0, 20.0], 2.0, "Excitation periods recorded (100 s each): the first estimates, the second validates.";
+    ID_LEAD_S = "ID_LEAD_S", "s", [0.0, 60.0], 5.0, "Excitation before recording starts (lets the loop settle into the periodic response).";
+    ID_PHASES = "ID_PHASES", "enum", [0.0, 1.0], 0.0, "Multisine phases: 0 zero (the paper), 1 Schroeder.";
+    ID_FIT_MIN = "ID_FIT_MIN", "%", [0.0, 100.0], 40.0, "A model is accepted only if every validation fit reaches this (the paper accepted 68 / 46 / 43 %).";
     // LQR, designed on the ZOH-discretized model.
     LQR_Q_Y = "LQR_Q_Y", "1/m^2", [0.0, 1.0e9], 20.0, "LQR state weight on the position.";
     LQR_Q_TH = "LQR_Q_TH", "1/rad^2", [0.0, 1.0e9], 100.0, "LQR state weight on the tilt.";

@@ -8,6 +8,10 @@ use serde::Serialize;
 use crate::design::LqrDesign;
 use crate::runtime::RunSummary;
 
+fn fmt_num(v: &serde_json::Value) -> String {
+    v.as_f64().map_or("-".to_string(), |x| format!("{x:.4}"))
+}
+
 /// Balance quality after settling.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct BalanceReport {
@@ -129,7 +133,7 @@ pub struct Report {
     pub balance: BalanceReport,
     /// SITL: the plant's linearization per plane.
     pub truth: Option<BTreeMap<String, TruthPlane>>,
-    /// Identification results (none yet in this build).
+    /// Identification results.
     pub identification: Vec<serde_json::Value>,
     /// LQR designs per plane.
     pub lqr: BTreeMap<String, LqrReport>,
@@ -212,6 +216,22 @@ impl Report {
             "  final mode {}, fallen: {}, tilt after settling: max {:.3} deg, rms {:.3} deg\n",
             self.final_mode, self.fallen, self.balance.max_abs_tilt_deg, self.balance.rms_tilt_deg
         ));
+        for id in &self.identification {
+            let fit = &id["fit_percent"];
+            out.push_str(&format!(
+                "  identification {}: accepted {} ({}), fits {} / {} / {} %, p = {}\n",
+                id["plane"].as_str().unwrap_or("?"),
+                id["accepted"],
+                id["reason"].as_str().unwrap_or(""),
+                fmt_num(&fit["tilt"]),
+                fmt_num(&fit["pos_rate"]),
+                fmt_num(&fit["tilt_rate"]),
+                id["p"]
+                    .as_array()
+                    .map(|p| p.iter().map(fmt_num).collect::<Vec<_>>().join(", "))
+                    .unwrap_or_default()
+            ));
+        }
         for (plane, lqr) in &self.lqr {
             out.push_str(&format!(
                 "  LQR {plane} ({} model): K = {:?}, max |eig| {:.5}\n",

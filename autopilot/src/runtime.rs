@@ -8,7 +8,10 @@ use crossbeam_channel::Receiver;
 use hal::{Board, BoardError, Plane};
 
 use crate::design::{ModelSource, design_lqr};
+use crate::identify::experiment::{Experiment, PlaneRecord};
+use crate::identify::{Identification, IdentifyError, IdentifySettings, identify};
 use crate::mode::{Command, Event, FailsafeAction, FailsafeKind, Mode};
+use crate::model::PlanarModel;
 use crate::stats::{CommandHash, Magnitude, TickTimes};
 use crate::{Core, TickOutput};
 
@@ -62,7 +65,35 @@ pub struct RunConfig {
     /// End the run when no frame has come for this long (`None`: keep waiting, sending stop
     /// commands, as on the robot).
     pub give_up_after: Option<Duration>,
+    /// What to do with IDENTIFY runs.
+    pub identify: IdentifyConfig,
 }
+
+/// What happens when IDENTIFY finishes a recording.
+#[derive(Debug, Clone, Default)]
+pub struct IdentifyConfig {
+    /// SITL: the plant's true `p1..p8`, for `fit_truth_percent`.
+    pub truth: Option<[f64; 8]>,
+    /// The mode to switch to once a model is accepted.
+    pub then: Option<Mode>,
+    /// Write the recording here.
+    pub experiment_path: Option<std::path::PathBuf>,
+    /// Wait for the identification before the next tick (lockstep SITL: vehicle time stands
+    /// still meanwhile, so the run stays reproducible). Otherwise the robot keeps balancing
+    /// while the worker thread computes.
+    pub wait: bool,
+}
+
+/// One plane's identification as it went into the run.
+#[derive(Debug, Clone)]
+pub struct IdentifyOutcome {
+    /// "x" or "y".
+    pub plane: String,
+    /// The result, or why there is none.
+    pub result: Result<Identification, IdentifyError>,
+}
+
+type Worker = std::thread::JoinHandle<Vec<IdentifyOutcome>>;
 
 /// A failsafe as it went into the report.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,6 +131,103 @@ pub struct RunSummary {
     pub refusals: Vec<(f64, Command, &'static str)>,
     /// Frames that did not arrive in time.
     pub frame_timeouts: u64,
+    /// Identifications done during the run.
+    pub identifications: Vec<IdentifyOutcome>,
+}
+
+fn start_recording(core: &Core) -> Experiment {
+    let ex = core.excitation().expect("IDENTIFY has an excitation");
+    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
+    let capacity = (ex.length / ts).ceil() as usize + 1;
+    let planes = Plane::BOTH
+        .into_iter()
+        .filter(|p| ex.planes[p.index()])
+        .map(|p| PlaneRecord {
+            plane: p.name().to_string(),
+            controller: Some(core.loop_record()),
+            multisine: Some(ex.multisine[p.index()].into()),
+            d: Vec::with_capacity(capacity),
+            x: Vec::with_capacity(capacity),
+            u: Vec::with_capacity(capacity),
+            error: Vec::with_capacity(capacity),
+            integral: Vec::with_capacity(capacity),
+        })
+        .collect();
+    Experiment {
+        version: 1,
+        ts,
+        ball_radius: core.params().get(crate::P::BALL_RADIUS),
+        period: crate::identify::multisine::PERIOD,
+        planes,
+    }
+}
+
+fn record(experiment: &mut Experiment, out: &TickOutput) {
+    let t = &out.telemetry;
+    for record in &mut experiment.planes {
+        let i = if record.plane == "x" { 0 } else { 1 };
+        record.d.push(t.excitation[i]);
+        record.x.push(t.states[i]);
+        record.u.push(t.planar[i]);
+        record.error.push(t.inner_error[i]);
+        record.integral.push(t.inner_integral[i]);
+    }
+}
+
+fn spawn_identification(
+    experiment: Experiment,
+    params: crate::Params,
+    truth: Option<[f64; 8]>,
+) -> Worker {
+    std::thread::spawn(move || {
+        let settings = IdentifySettings {
+            fit_min: params.get(crate::P::ID_FIT_MIN),
+            ..IdentifySettings::default()
+        };
+        identify(&experiment, &params, &settings, truth)
+            .into_iter()
+            .zip(&experiment.planes)
+            .map(|(result, record)| IdentifyOutcome {
+                plane: record.plane.clone(),
+                result,
+            })
+            .collect()
+    })
+}
+
+/// Installs the accepted models; returns whether any was.
+fn adopt(core: &mut Core, outcomes: &[IdentifyOutcome]) -> bool {
+    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
+    let mut any = false;
+    for outcome in outcomes {
+        match &outcome.result {
+            Ok(id) if id.accepted => {
+                let plane = if outcome.plane == "x" {
+                    Plane::X
+                } else {
+                    Plane::Y
+                };
+                match design_lqr(
+                    &PlanarModel::new(id.p),
+                    ModelSource::Identified,
+                    core.params(),
+                    ts,
+                ) {
+                    Ok(design) => {
+                        tracing::info!(plane = %outcome.plane, p = ?id.p, "model accepted");
+                        core.set_lqr(plane, Some(design));
+                        any = true;
+                    }
+                    Err(e) => {
+                        tracing::error!(plane = %outcome.plane, error = %e, "LQR design failed")
+                    }
+                }
+            }
+            Ok(id) => tracing::warn!(plane = %outcome.plane, reason = %id.reason, "model refused"),
+            Err(e) => tracing::warn!(plane = %outcome.plane, error = %e, "identification refused"),
+        }
+    }
+    any
 }
 
 /// Runs until the duration is reached.
@@ -128,6 +256,10 @@ pub fn run(
     let mut frame_timeouts = 0u64;
     let mut sim_seconds = 0.0;
     let mut last_frame_at = Instant::now();
+    let mut recording: Option<Experiment> = None;
+    let mut worker: Option<Worker> = None;
+    let mut identifications = Vec::new();
+    let mut queued: Vec<Command> = Vec::with_capacity(8);
     loop {
         let frame = match board.read_frame() {
             Ok(frame) => frame,
@@ -164,6 +296,7 @@ pub fn run(
             break;
         }
         pending.clear();
+        pending.append(&mut queued);
         while next_scheduled < config.schedule.len()
             && config.schedule[next_scheduled].t <= t + 1e-9
         {
@@ -183,6 +316,9 @@ pub fn run(
         tick.record(began.elapsed().as_secs_f64() * 1e6);
         board.write_command(&out.motor)?;
         hash.add(&out.motor);
+        if out.telemetry.recording {
+            record(recording.get_or_insert_with(|| start_recording(core)), &out);
+        }
         for event in out.events.iter() {
             match event {
                 Event::Failsafe(kind, action) => {
@@ -204,6 +340,20 @@ pub fn run(
                     refusals.push((t, *command, *why));
                 }
                 Event::RedesignNeeded => redesign(core),
+                Event::IdentifyDone => {
+                    if let Some(experiment) = recording.take() {
+                        if let Some(path) = &config.identify.experiment_path
+                            && let Err(e) = experiment.save(path)
+                        {
+                            tracing::error!(error = %e, "cannot save the experiment");
+                        }
+                        worker = Some(spawn_identification(
+                            experiment,
+                            core.params().clone(),
+                            config.identify.truth,
+                        ));
+                    }
+                }
                 Event::Accepted(_) => {}
             }
         }
@@ -220,6 +370,18 @@ pub fn run(
                     max_abs_position[i] = max_abs_position[i].max(drift.abs());
                 }
             }
+        }
+        let finished = worker
+            .as_ref()
+            .is_some_and(|w| config.identify.wait || w.is_finished());
+        if finished && let Some(handle) = worker.take() {
+            let outcomes = handle.join().unwrap_or_default();
+            if adopt(core, &outcomes)
+                && let Some(mode) = config.identify.then
+            {
+                queued.push(Command::SetMode(mode));
+            }
+            identifications.extend(outcomes);
         }
         observe(&out, board);
         if config.stop_on_fall && board.plant().is_some_and(|p| p.fallen()) {
@@ -246,6 +408,7 @@ pub fn run(
         failsafes,
         refusals,
         frame_timeouts,
+        identifications,
     })
 }
 

@@ -8,8 +8,25 @@ use hal::{Plane, Plant, PlantParams, SimBoard};
 use crate::design::{ModelSource, params_model};
 use crate::model::PlanarModel;
 use crate::report::{LqrReport, Report, TruthPlane};
-use crate::runtime::{RunConfig, Scheduled, Speed, install_model, run};
-use crate::{Command, Core, Mode, Params};
+use crate::runtime::{
+    IdentifyConfig, IdentifyOutcome, RunConfig, Scheduled, Speed, install_model, run,
+};
+use crate::{Command, Core, Mode, P, Params};
+
+/// The report's `identification` entries.
+pub fn identification_entries(outcomes: &[IdentifyOutcome]) -> Vec<serde_json::Value> {
+    outcomes
+        .iter()
+        .map(|o| match &o.result {
+            Ok(id) => serde_json::to_value(id).expect("an identification serializes"),
+            Err(e) => serde_json::json!({
+                "plane": o.plane,
+                "accepted": false,
+                "reason": e.to_string(),
+            }),
+        })
+        .collect()
+}
 
 /// What a SITL run does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -20,6 +37,8 @@ pub enum Scenario {
     BalancePid,
     /// Arm and hold in LQR.
     BalanceLqr,
+    /// Balance, excite the planes (x, y), identify, switch to LQR if accepted, hold 30 s.
+    Identify([bool; 2]),
     /// The paper's pipeline, as far as this build has it.
     Pipeline,
 }
@@ -31,14 +50,21 @@ impl Scenario {
             Scenario::Idle => "idle",
             Scenario::BalancePid => "balance-pid",
             Scenario::BalanceLqr => "balance-lqr",
+            Scenario::Identify([true, true]) => "identify-both",
+            Scenario::Identify([true, false]) => "identify-x",
+            Scenario::Identify(_) => "identify-y",
             Scenario::Pipeline => "paper-pipeline",
         }
     }
 
-    fn default_duration(self) -> f64 {
+    fn default_duration(self, params: &Params) -> f64 {
+        let identify = IDENTIFY_AT
+            + params.get(P::ID_LEAD_S)
+            + params.get(P::ID_PERIODS).round() * crate::identify::multisine::PERIOD
+            + HOLD_AFTER;
         match self {
             Scenario::Idle | Scenario::BalancePid | Scenario::BalanceLqr => 60.0,
-            Scenario::Pipeline => 40.0,
+            Scenario::Identify(_) | Scenario::Pipeline => identify,
         }
     }
 }
@@ -60,6 +86,8 @@ pub struct SitlOptions {
     pub params: Option<PathBuf>,
     /// Tilt x, y at which the hand holds the body before arming, deg.
     pub initial_tilt_deg: Option<[f64; 2]>,
+    /// Write IDENTIFY's recording here (for `ballbot identify`).
+    pub experiment: Option<PathBuf>,
 }
 
 impl Default for SitlOptions {
@@ -72,6 +100,7 @@ impl Default for SitlOptions {
             plant: None,
             params: None,
             initial_tilt_deg: None,
+            experiment: None,
         }
     }
 }
@@ -96,6 +125,27 @@ pub enum SitlError {
 /// When the scenarios arm, s of vehicle time (the hand holds the body still until then while
 /// the gyro bias is measured).
 pub const ARM_AT: f64 = 0.2;
+/// When the identification scenarios switch to IDENTIFY, s.
+pub const IDENTIFY_AT: f64 = 2.0;
+/// How long they hold after the identification, s.
+pub const HOLD_AFTER: f64 = 30.0;
+
+/// Arm, then excite `planes` (x, y) from BALANCE.
+fn identify_schedule(schedule: &mut Vec<Scheduled>, planes: [bool; 2]) {
+    let code = f64::from(u8::from(planes[0]) + 2 * u8::from(planes[1]));
+    schedule.push(Scheduled {
+        t: ARM_AT,
+        command: Command::SetParam(P::ID_PLANES, code),
+    });
+    schedule.push(Scheduled {
+        t: ARM_AT,
+        command: Command::Arm,
+    });
+    schedule.push(Scheduled {
+        t: IDENTIFY_AT,
+        command: Command::SetMode(Mode::Identify),
+    });
+}
 
 /// Runs a SITL scenario and returns its report.
 ///
@@ -120,7 +170,7 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
     let mut core = Core::new(params, alpha);
     let duration = options
         .duration
-        .unwrap_or(options.scenario.default_duration());
+        .unwrap_or(options.scenario.default_duration(core.params()));
     let mut schedule = Vec::new();
     let needs_model = matches!(options.scenario, Scenario::BalanceLqr | Scenario::Pipeline);
     if needs_model {
@@ -150,16 +200,8 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
                 command: Command::SetMode(Mode::Lqr),
             });
         }
-        Scenario::Pipeline => {
-            schedule.push(Scheduled {
-                t: ARM_AT,
-                command: Command::Arm,
-            });
-            schedule.push(Scheduled {
-                t: duration / 4.0,
-                command: Command::SetMode(Mode::Lqr),
-            });
-        }
+        Scenario::Identify(planes) => identify_schedule(&mut schedule, planes),
+        Scenario::Pipeline => identify_schedule(&mut schedule, [false, true]),
     }
     let config = RunConfig {
         duration,
@@ -168,6 +210,12 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
         stop_on_fall: true,
         settle: 2.0,
         give_up_after: None,
+        identify: IdentifyConfig {
+            truth: Some(truth.paper_parameters()),
+            then: Some(Mode::Lqr),
+            experiment_path: options.experiment.clone(),
+            wait: options.speed == Speed::Max,
+        },
     };
     let mut board = SimBoard::new(plant);
     let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
@@ -186,6 +234,7 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
         ("x".to_string(), truth_plane.clone()),
         ("y".to_string(), truth_plane),
     ]));
+    report.identification = identification_entries(&summary.identifications);
     for plane in Plane::BOTH {
         if let Some(design) = core.lqr(plane) {
             report

@@ -24,9 +24,23 @@ fn report(path: &PathBuf) -> serde_json::Value {
 fn the_same_seed_gives_the_same_motor_commands() {
     let run = |seed: &str, name: &str| {
         let path = temp(name);
-        let args = ["sitl", "--balance", "lqr", "--seed", seed, "--speed", "max", "--duration", "20"];
+        let args = [
+            "sitl",
+            "--balance",
+            "lqr",
+            "--seed",
+            seed,
+            "--speed",
+            "max",
+            "--duration",
+            "20",
+        ];
         let out = ballbot(&[&args[..], &["--report", path.to_str().unwrap()]].concat());
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         report(&path)
     };
     let a = run("7", "a.json");
@@ -36,8 +50,20 @@ fn the_same_seed_gives_the_same_motor_commands() {
     assert_ne!(a["motor_command_hash"], c["motor_command_hash"]);
     assert_eq!(a["final_mode"], "LQR");
     assert_eq!(a["fallen"], false);
-    for field in ["version", "seed", "mission", "plant", "sim_seconds", "wall_seconds", "realtime_factor",
-        "balance", "truth", "lqr", "tick", "failsafes"] {
+    for field in [
+        "version",
+        "seed",
+        "mission",
+        "plant",
+        "sim_seconds",
+        "wall_seconds",
+        "realtime_factor",
+        "balance",
+        "truth",
+        "lqr",
+        "tick",
+        "failsafes",
+    ] {
         assert!(a.get(field).is_some(), "report field {field}");
     }
     assert_eq!(a["lqr"]["y"]["K"].as_array().unwrap().len(), 5);
@@ -47,10 +73,19 @@ fn the_same_seed_gives_the_same_motor_commands() {
 fn a_bad_params_file_is_refused_with_the_name_and_range() {
     let path = temp("bad-params.toml");
     std::fs::write(&path, "FS_TILT_DEG = 90\n").unwrap();
-    let out = ballbot(&["sitl", "--balance", "pid", "--params", path.to_str().unwrap()]);
+    let out = ballbot(&[
+        "sitl",
+        "--balance",
+        "pid",
+        "--params",
+        path.to_str().unwrap(),
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("FS_TILT_DEG") && err.contains("1 to 45"), "{err}");
+    assert!(
+        err.contains("FS_TILT_DEG") && err.contains("1 to 45"),
+        "{err}"
+    );
     std::fs::write(&path, "NO_SUCH_PARAM = 1\n").unwrap();
     let out = ballbot(&["params", "--params", path.to_str().unwrap()]);
     assert!(!out.status.success());
@@ -62,7 +97,13 @@ fn a_bad_plant_file_is_refused_naming_the_field() {
     let path = temp("bad-plant.toml");
     let text = hal::plant::DEFAULT_PLANT_TOML.replace("mass = 3.6", "mass = -3.6");
     std::fs::write(&path, text).unwrap();
-    let out = ballbot(&["sitl", "--balance", "pid", "--plant", path.to_str().unwrap()]);
+    let out = ballbot(&[
+        "sitl",
+        "--balance",
+        "pid",
+        "--plant",
+        path.to_str().unwrap(),
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("ball.mass"), "{err}");
@@ -70,7 +111,13 @@ fn a_bad_plant_file_is_refused_naming_the_field() {
 
 #[test]
 fn a_missing_serial_device_is_named() {
-    let out = ballbot(&["run", "--hal", "serial:/dev/nonexistent:921600", "--duration", "1"]);
+    let out = ballbot(&[
+        "run",
+        "--hal",
+        "serial:/dev/nonexistent:921600",
+        "--duration",
+        "1",
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("/dev/nonexistent"), "{err}");

@@ -12,7 +12,7 @@ fn plant_steps(c: &mut Criterion) {
     let mut plant = Plant::new(params, 1);
     // A crude upright-holding law on the true state (u = -K x) so the body never falls.
     let k = [-400.0, -12000.0, -9000.0, -2200.0];
-    let mut command = |plant: &Plant| {
+    let command = |plant: &Plant| {
         let s = plant.state();
         let r = plant.mechanics().r;
         let u = |i: usize| -> f64 {
@@ -21,7 +21,11 @@ fn plant_steps(c: &mut Criterion) {
         };
         MotorCommand {
             time_us: plant.time_us(),
-            step_rate: plant.kinematics().motors(&PlanarCommand { x: u(0), y: u(1), yaw: 0.0 }),
+            step_rate: plant.kinematics().motors(&PlanarCommand {
+                x: u(0),
+                y: u(1),
+                yaw: 0.0,
+            }),
             enable: true,
         }
     };

@@ -102,7 +102,8 @@ impl Emulator {
         let released = *self.released_at_us.get_or_insert(now);
         if now >= released + 2_000_000 && !self.plant.fallen() {
             let tilt = [Plane::X, Plane::Y].map(|p| self.plant.tilt(p).abs().to_degrees());
-            self.report.settled_max_tilt_deg = self.report.settled_max_tilt_deg.max(tilt[0].max(tilt[1]));
+            self.report.settled_max_tilt_deg =
+                self.report.settled_max_tilt_deg.max(tilt[0].max(tilt[1]));
         }
     }
 

@@ -46,9 +46,15 @@ pub fn lqr_core(model: PlanarModel) -> Core {
 
 /// Arm at 0.2 s, then switch to `mode` (BALANCE: nothing more).
 pub fn hold_in(mode: Mode, duration: f64) -> RunConfig {
-    let mut schedule = vec![Scheduled { t: 0.2, command: Command::Arm }];
+    let mut schedule = vec![Scheduled {
+        t: 0.2,
+        command: Command::Arm,
+    }];
     if mode != Mode::Balance {
-        schedule.push(Scheduled { t: 0.25, command: Command::SetMode(mode) });
+        schedule.push(Scheduled {
+            t: 0.25,
+            command: Command::SetMode(mode),
+        });
     }
     RunConfig {
         duration,
@@ -57,6 +63,7 @@ pub fn hold_in(mode: Mode, duration: f64) -> RunConfig {
         stop_on_fall: true,
         settle: 2.0,
         give_up_after: Some(Duration::from_secs(2)),
+        identify: Default::default(),
     }
 }
 
@@ -87,7 +94,11 @@ impl EmulatorThread {
 }
 
 /// Runs a core against the emulated microcontroller over a real pty, in lockstep.
-pub fn run_over_pty(plant: Plant, core: &mut Core, config: &RunConfig) -> (RunSummary, EmulatorReport, Plant) {
+pub fn run_over_pty(
+    plant: Plant,
+    core: &mut Core,
+    config: &RunConfig,
+) -> (RunSummary, EmulatorReport, Plant) {
     let (board_end, autopilot_end) = pty_pair();
     let emulator = EmulatorThread::start(
         plant,

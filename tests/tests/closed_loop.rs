@@ -18,7 +18,11 @@ fn state_feedback_from_the_plants_linearization_balances_30_s_in_process() {
     let summary = run_in_process(&mut board, &mut core, &hold_in(Mode::Lqr, 30.0));
     assert!(!summary.fallen);
     assert!(summary.sim_seconds >= 29.9, "ran {} s", summary.sim_seconds);
-    assert!(summary.tilt_deg.max_abs() < 1.0, "max tilt {}", summary.tilt_deg.max_abs());
+    assert!(
+        summary.tilt_deg.max_abs() < 1.0,
+        "max tilt {}",
+        summary.tilt_deg.max_abs()
+    );
 }
 
 #[test]
@@ -28,7 +32,11 @@ fn state_feedback_balances_30_s_through_the_emulated_microcontroller() {
     let (summary, emulator, plant) = run_over_pty(plant, &mut core, &hold_in(Mode::Lqr, 30.0));
     assert!(!plant.fallen() && !summary.fallen);
     assert!(summary.sim_seconds >= 29.9, "ran {} s", summary.sim_seconds);
-    assert!(emulator.settled_max_tilt_deg < 1.0, "max tilt {}", emulator.settled_max_tilt_deg);
+    assert!(
+        emulator.settled_max_tilt_deg < 1.0,
+        "max tilt {}",
+        emulator.settled_max_tilt_deg
+    );
     assert_eq!(emulator.link.bad_frames(), 0);
 }
 
@@ -41,7 +49,11 @@ fn balance_holds_120_s_in_process() {
     assert!(!summary.fallen);
     assert!(summary.sim_seconds >= 119.9);
     assert_eq!(summary.final_mode, Mode::Balance);
-    assert!(summary.tilt_deg.max_abs() < 1.0, "max tilt {}", summary.tilt_deg.max_abs());
+    assert!(
+        summary.tilt_deg.max_abs() < 1.0,
+        "max tilt {}",
+        summary.tilt_deg.max_abs()
+    );
 }
 
 #[test]
@@ -51,7 +63,11 @@ fn balance_holds_120_s_through_the_emulated_microcontroller() {
     let (summary, emulator, plant) = run_over_pty(plant, &mut core, &hold_in(Mode::Balance, 120.0));
     assert!(!plant.fallen());
     assert!(summary.sim_seconds >= 119.9);
-    assert!(emulator.settled_max_tilt_deg < 1.0, "max tilt {}", emulator.settled_max_tilt_deg);
+    assert!(
+        emulator.settled_max_tilt_deg < 1.0,
+        "max tilt {}",
+        emulator.settled_max_tilt_deg
+    );
 }
 
 #[test]
@@ -62,12 +78,21 @@ fn lqr_holds_120_s_with_bounded_drift_in_process() {
     let summary = run_in_process(&mut board, &mut core, &hold_in(Mode::Lqr, 120.0));
     assert!(!summary.fallen);
     assert_eq!(summary.final_mode, Mode::Lqr);
-    assert!(summary.tilt_deg.max_abs() < 1.0, "max tilt {}", summary.tilt_deg.max_abs());
+    assert!(
+        summary.tilt_deg.max_abs() < 1.0,
+        "max tilt {}",
+        summary.tilt_deg.max_abs()
+    );
     let plant = board.plant().unwrap();
     for plane in Plane::BOTH {
         let drift = summary.max_abs_position[plane.index()];
         assert!(drift < 0.10, "{} drift {drift} m", plane.name());
-        assert!(plant.position(plane).abs() < 0.10, "{} ended at {} m", plane.name(), plant.position(plane));
+        assert!(
+            plant.position(plane).abs() < 0.10,
+            "{} ended at {} m",
+            plane.name(),
+            plant.position(plane)
+        );
     }
 }
 
@@ -77,7 +102,11 @@ fn lqr_holds_120_s_through_the_emulated_microcontroller() {
     let mut core = lqr_core(truth_model(&plant));
     let (summary, emulator, plant) = run_over_pty(plant, &mut core, &hold_in(Mode::Lqr, 120.0));
     assert!(!plant.fallen());
-    assert!(emulator.settled_max_tilt_deg < 1.0, "max tilt {}", emulator.settled_max_tilt_deg);
+    assert!(
+        emulator.settled_max_tilt_deg < 1.0,
+        "max tilt {}",
+        emulator.settled_max_tilt_deg
+    );
     for plane in Plane::BOTH {
         assert!(summary.max_abs_position[plane.index()] < 0.10);
     }

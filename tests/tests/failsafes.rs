@@ -28,7 +28,11 @@ impl Rig {
         let frame = self.board.read_frame().unwrap();
         let out = self.core.tick(&frame, commands);
         self.board.write_command(&out.motor).unwrap();
-        (out.motor, out.telemetry, out.events.iter().copied().collect())
+        (
+            out.motor,
+            out.telemetry,
+            out.events.iter().copied().collect(),
+        )
     }
 }
 
@@ -54,7 +58,10 @@ fn tilt_past_the_limit_stops_the_motors_and_latches_fallen() {
     assert!(!motor.enable && motor.step_rate == [0.0; 3]);
     for _ in 0..200 {
         let (motor, _, _) = rig.tick(&[Command::SetMode(Mode::Balance)]);
-        assert!(!motor.enable && motor.step_rate == [0.0; 3], "latched: {motor:?}");
+        assert!(
+            !motor.enable && motor.step_rate == [0.0; 3],
+            "latched: {motor:?}"
+        );
     }
     assert_eq!(rig.core.mode(), Mode::Fallen);
     // Disarm, and (the hand has picked it up) arm again.
@@ -68,7 +75,11 @@ fn tilt_past_the_limit_stops_the_motors_and_latches_fallen() {
     for _ in 0..1000 {
         rig.tick(&[]);
     }
-    assert_eq!(rig.core.mode(), Mode::Balance, "balances again after re-arming");
+    assert_eq!(
+        rig.core.mode(),
+        Mode::Balance,
+        "balances again after re-arming"
+    );
 }
 
 /// A board that replaces some frames' tilt with NaN and records every command.
@@ -83,7 +94,7 @@ impl Board for NanBoard {
     fn read_frame(&mut self) -> Result<SensorFrame, BoardError> {
         let mut frame = self.inner.read_frame()?;
         self.frames += 1;
-        if self.frames % 37 == 0 || self.burst.contains(&self.frames) {
+        if self.frames.is_multiple_of(37) || self.burst.contains(&self.frames) {
             frame.tilt[self.frames as usize % 2] = f64::NAN;
             frame.tilt_rate[1] = f64::INFINITY;
         }
@@ -109,20 +120,45 @@ fn a_nan_in_a_sensor_frame_never_reaches_a_motor() {
         commands: Vec::new(),
     };
     let mut core = tests::core();
-    let summary = run(&mut board, &mut core, &hold_in(Mode::Balance, 30.0), None, |_, _| {}).unwrap();
-    assert!(board.commands.iter().all(|c| c.step_rate.iter().all(|r| r.is_finite())));
+    let summary = run(
+        &mut board,
+        &mut core,
+        &hold_in(Mode::Balance, 30.0),
+        None,
+        |_, _| {},
+    )
+    .unwrap();
+    assert!(
+        board
+            .commands
+            .iter()
+            .all(|c| c.step_rate.iter().all(|r| r.is_finite()))
+    );
     // Lone bad frames cost one zero command each and the robot stays up until the burst,
     // which disarms it (FS_NAN_TICKS).
     assert!(!board.plant().unwrap().fallen());
-    let kinds: Vec<_> = summary.failsafes.iter().map(|f| (f.kind, f.action)).collect();
-    assert!(kinds.contains(&(FailsafeKind::NonFiniteInput, autopilot::FailsafeAction::Disarm)), "{kinds:?}");
+    let kinds: Vec<_> = summary
+        .failsafes
+        .iter()
+        .map(|f| (f.kind, f.action))
+        .collect();
+    assert!(
+        kinds.contains(&(
+            FailsafeKind::NonFiniteInput,
+            autopilot::FailsafeAction::Disarm
+        )),
+        "{kinds:?}"
+    );
     let disarm_at = summary
         .failsafes
         .iter()
         .find(|f| f.action == autopilot::FailsafeAction::Disarm)
         .unwrap()
         .t;
-    assert!((disarm_at - 4019.0 / 200.0).abs() < 0.02, "disarmed at {disarm_at}");
+    assert!(
+        (disarm_at - 4019.0 / 200.0).abs() < 0.02,
+        "disarmed at {disarm_at}"
+    );
     assert_eq!(summary.final_mode, Mode::Idle);
 }
 
@@ -135,10 +171,14 @@ fn motors_stop_within_50_ms_when_sensor_frames_stop() {
         let config = RunConfig {
             duration: 100.0,
             speed: Speed::Max,
-            schedule: vec![Scheduled { t: 0.2, command: Command::Arm }],
+            schedule: vec![Scheduled {
+                t: 0.2,
+                command: Command::Arm,
+            }],
             stop_on_fall: false,
             settle: 2.0,
             give_up_after: Some(Duration::from_millis(500)),
+            identify: Default::default(),
         };
         let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
         (summary, board)
@@ -148,19 +188,24 @@ fn motors_stop_within_50_ms_when_sensor_frames_stop() {
     let mut reader = FrameReader::<MavMessage>::new();
     let mut writer = FrameWriter::new(1, 158);
     let mut buf = [0u8; 1024];
-    let mut next_reply = |reader: &mut FrameReader<MavMessage>, board_end: &mut link::SerialTransport| loop {
+    let mut next_reply = |reader: &mut FrameReader<MavMessage>,
+                          board_end: &mut link::SerialTransport| loop {
         while let Some(r) = reader.next_message() {
             if let MavMessage::BALLBOT_MOTOR(data) = r.message {
                 return wire::motor_command(&data);
             }
         }
-        let n = board_end.recv(&mut buf, Duration::from_millis(200)).unwrap();
+        let n = board_end
+            .recv(&mut buf, Duration::from_millis(200))
+            .unwrap();
         reader.push(&buf[..n]);
     };
     let mut last = MotorCommand::default();
     for _ in 0..400 {
         let frame = plant.frame();
-        board_end.send(writer.encode(&wire::sensor_message(&frame))).unwrap();
+        board_end
+            .send(writer.encode(&wire::sensor_message(&frame)))
+            .unwrap();
         last = next_reply(&mut reader, &mut board_end);
         plant.command(&last);
         plant.step();
@@ -170,8 +215,16 @@ fn motors_stop_within_50_ms_when_sensor_frames_stop() {
     let stop = next_reply(&mut reader, &mut board_end);
     let elapsed = silent_from.elapsed();
     assert!(!stop.enable && stop.step_rate == [0.0; 3], "{stop:?}");
-    assert!(elapsed < Duration::from_millis(20 + 50), "stop after {elapsed:?}");
+    assert!(
+        elapsed < Duration::from_millis(20 + 50),
+        "stop after {elapsed:?}"
+    );
     let (summary, _) = autopilot.join().unwrap();
-    assert!(summary.failsafes.iter().any(|f| f.kind == FailsafeKind::HalTimeout));
+    assert!(
+        summary
+            .failsafes
+            .iter()
+            .any(|f| f.kind == FailsafeKind::HalTimeout)
+    );
     assert_eq!(summary.final_mode, Mode::Idle);
 }

@@ -69,7 +69,9 @@ fn exchange(mut board: Box<dyn Transport>, mut autopilot: Box<dyn Transport>) ->
                     enable: true,
                 };
                 if frame.time_us == END {
-                    autopilot.send(writer.encode(&wire::motor_message(&command))).unwrap();
+                    autopilot
+                        .send(writer.encode(&wire::motor_message(&command)))
+                        .unwrap();
                     break 'outer;
                 }
                 got += 1;
@@ -82,7 +84,9 @@ fn exchange(mut board: Box<dyn Transport>, mut autopilot: Box<dyn Transport>) ->
                 expected_time += 1;
                 replies += 1;
                 let bytes = writer.encode(&wire::motor_message(&command)).to_vec();
-                autopilot.send(&dirty(&mut rng, &bytes, replies % 10 == 0)).unwrap();
+                autopilot
+                    .send(&dirty(&mut rng, &bytes, replies.is_multiple_of(10)))
+                    .unwrap();
             }
         }
         // Hand the transport back so its end stays open until the board side is done.
@@ -113,14 +117,18 @@ fn exchange(mut board: Box<dyn Transport>, mut autopilot: Box<dyn Transport>) ->
                 ..SensorFrame::default()
             };
             let bytes = writer.encode(&wire::sensor_message(&frame)).to_vec();
-            board.send(&dirty(&mut rng, &bytes, sent % 10 == 9)).unwrap();
+            board
+                .send(&dirty(&mut rng, &bytes, sent % 10 == 9))
+                .unwrap();
             sent += 1;
             if sent == FRAMES {
                 let end = SensorFrame {
                     time_us: END,
                     ..SensorFrame::default()
                 };
-                board.send(writer.encode(&wire::sensor_message(&end))).unwrap();
+                board
+                    .send(writer.encode(&wire::sensor_message(&end)))
+                    .unwrap();
             }
         }
         let n = board.recv(&mut buf, Duration::from_micros(200)).unwrap();
@@ -147,10 +155,24 @@ fn exchange(mut board: Box<dyn Transport>, mut autopilot: Box<dyn Transport>) ->
 
 fn check(outcome: Outcome) {
     assert_eq!(outcome.autopilot_got, 9_000, "good sensor frames");
-    assert!(outcome.times_ok, "the good frames are exactly the uncorrupted ones, in order");
-    assert!(outcome.autopilot_bad >= 1_000, "bad sensor frames counted: {}", outcome.autopilot_bad);
-    assert_eq!(outcome.board_got, 8_100, "good motor commands (every tenth reply corrupted)");
-    assert!(outcome.board_bad >= 900, "bad motor frames counted: {}", outcome.board_bad);
+    assert!(
+        outcome.times_ok,
+        "the good frames are exactly the uncorrupted ones, in order"
+    );
+    assert!(
+        outcome.autopilot_bad >= 1_000,
+        "bad sensor frames counted: {}",
+        outcome.autopilot_bad
+    );
+    assert_eq!(
+        outcome.board_got, 8_100,
+        "good motor commands (every tenth reply corrupted)"
+    );
+    assert!(
+        outcome.board_bad >= 900,
+        "bad motor frames counted: {}",
+        outcome.board_bad
+    );
 }
 
 #[test]

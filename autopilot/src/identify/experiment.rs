@@ -1,0 +1,170 @@
+//! What an IDENTIFY run records, per excited plane: the excitation `d`, the measured states,
+//! the commands sent and the inner loop's state, with the loop's gains as they ran. It is the
+//! input of identification, online and offline (`ballbot identify FILE`).
+
+use serde::{Deserialize, Serialize};
+
+use super::multisine::Multisine;
+
+/// The inner loop as it ran.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum InnerRecord {
+    /// The paper's PID.
+    Pid {
+        /// K_P.
+        kp: f64,
+        /// K_I.
+        ki: f64,
+        /// K_D.
+        kd: f64,
+    },
+    /// A P gain.
+    P {
+        /// k_p.
+        kp: f64,
+    },
+}
+
+/// The loop the data came from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LoopRecord {
+    /// Outer gains `K = [k_y, k_th, k_y', k_th']`.
+    pub k: [f64; 4],
+    /// The inner loop.
+    pub inner: InnerRecord,
+    /// Command limit, steps/s.
+    pub u_max: f64,
+}
+
+/// The excitation as it ran.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MultisineRecord {
+    /// Scale.
+    pub alpha: f64,
+    /// Amplitudes, m/s.
+    pub amplitudes: [f64; 5],
+    /// Frequencies, Hz.
+    pub frequencies: [f64; 5],
+    /// Phases, rad.
+    pub phases: [f64; 5],
+}
+
+impl From<Multisine> for MultisineRecord {
+    fn from(m: Multisine) -> Self {
+        Self {
+            alpha: m.alpha,
+            amplitudes: m.amplitudes,
+            frequencies: m.frequencies,
+            phases: m.phases,
+        }
+    }
+}
+
+impl MultisineRecord {
+    /// The DFT bins of its lines for a record of `period` seconds.
+    pub fn bins(&self, period: f64) -> [usize; 5] {
+        self.frequencies.map(|f| (f * period).round() as usize)
+    }
+}
+
+/// One plane's recording. Sample `k` holds, for control tick `k`: the excitation, the
+/// conditioned state `[pos, tilt, pos', tilt']`, the command sent, and the inner loop's error
+/// and integral after the tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct PlaneRecord {
+    /// "x" or "y".
+    pub plane: String,
+    /// The loop.
+    pub controller: Option<LoopRecord>,
+    /// The excitation.
+    pub multisine: Option<MultisineRecord>,
+    /// `d`, m/s.
+    pub d: Vec<f64>,
+    /// States.
+    pub x: Vec<[f64; 4]>,
+    /// Commands sent, steps/s.
+    pub u: Vec<f64>,
+    /// Speed error with `d`, m/s.
+    pub error: Vec<f64>,
+    /// The PID's integral of the error, m.
+    pub integral: Vec<f64>,
+}
+
+impl PlaneRecord {
+    /// Samples recorded.
+    pub fn len(&self) -> usize {
+        self.d.len()
+    }
+
+    /// Whether empty.
+    pub fn is_empty(&self) -> bool {
+        self.d.is_empty()
+    }
+}
+
+/// An IDENTIFY run's data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Experiment {
+    /// Format version.
+    pub version: u32,
+    /// Sample period, s.
+    pub ts: f64,
+    /// Ball radius the conditioning used, m (the speed measurement model needs it).
+    pub ball_radius: f64,
+    /// One period of the excitation, s.
+    pub period: f64,
+    /// Excited planes.
+    pub planes: Vec<PlaneRecord>,
+}
+
+/// Why an experiment file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentFileError {
+    /// Reading or writing.
+    #[error("experiment file {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not an experiment.
+    #[error("experiment file {path} is not an IDENTIFY recording: {message}")]
+    Format {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        message: String,
+    },
+}
+
+impl Experiment {
+    /// Writes it as JSON.
+    ///
+    /// # Errors
+    /// [`ExperimentFileError::Io`].
+    pub fn save(&self, path: &std::path::Path) -> Result<(), ExperimentFileError> {
+        let json = serde_json::to_string(self).expect("an experiment serializes");
+        std::fs::write(path, json).map_err(|source| ExperimentFileError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+
+    /// Reads one.
+    ///
+    /// # Errors
+    /// [`ExperimentFileError`] naming the file.
+    pub fn load(path: &std::path::Path) -> Result<Self, ExperimentFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ExperimentFileError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|e| ExperimentFileError::Format {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+}

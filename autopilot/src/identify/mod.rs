@@ -1,0 +1,440 @@
+//! Indirect closed-loop grey-box identification (the paper's section III-C, made concrete in
+//! DESIGN.md section 6 step 4): fit `p1..p8` of the paper's model so that the closed loop as it
+//! ran, driven by the recorded excitation `d` alone, reproduces the measured states. `d` is
+//! uncorrelated with the sensor noise that the feedback carries into the plant's input, so the
+//! estimate is unbiased where a direct fit from `(u, x)` is not.
+//!
+//! Steps: an initial estimate on the excited DFT lines ([`initial`]), Levenberg-Marquardt on
+//! the simulation error of the ZOH-discretised closed loop with the initial state estimated
+//! ([`lm`], [`closed_loop`]) over the first excitation period, the paper's fit per channel on
+//! the second period, a frequency-domain check at the excited lines, and the quality gate.
+
+pub mod closed_loop;
+pub mod direct;
+pub mod experiment;
+pub mod initial;
+pub mod lm;
+pub mod multisine;
+pub mod summary;
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::design::{ModelSource, design_lqr};
+use crate::model::PlanarModel;
+use crate::params::Params;
+use closed_loop::{Outputs, Segment, measured, simulate};
+use experiment::{Experiment, PlaneRecord};
+
+/// Fit per channel, percent (the paper's `100 (1 - |y - yhat| / |y - mean y|)`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Fits {
+    /// Tilt.
+    pub tilt: f64,
+    /// Ball speed.
+    pub pos_rate: f64,
+    /// Tilt rate.
+    pub tilt_rate: f64,
+}
+
+impl Fits {
+    fn min(&self) -> f64 {
+        self.tilt.min(self.pos_rate).min(self.tilt_rate)
+    }
+}
+
+/// Measured and modelled response at one excited line: `|X / D|` per channel.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LineCheck {
+    /// Frequency, Hz.
+    pub hz: f64,
+    /// Measured magnitudes (tilt, pos', tilt') per unit of `d`.
+    pub measured: [f64; 3],
+    /// The model's.
+    pub model: [f64; 3],
+}
+
+/// One plane's identification.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Identification {
+    /// "x" or "y".
+    pub plane: String,
+    /// `p1..p8`.
+    pub p: [f64; 8],
+    /// Where LM started.
+    pub p_initial: [f64; 8],
+    /// The estimated offset of the tilt measurement, rad.
+    pub tilt_offset: f64,
+    /// Validation fits.
+    pub fit_percent: Fits,
+    /// SITL: the true linearization's fit on the same data (the noise ceiling).
+    pub fit_truth_percent: Option<Fits>,
+    /// Passed the quality gate.
+    pub accepted: bool,
+    /// Why (or why not).
+    pub reason: String,
+    /// LM iterations.
+    pub iterations: usize,
+    /// Wall time, s.
+    pub seconds: f64,
+    /// Samples used (estimation plus validation).
+    pub samples: usize,
+    /// The excited lines, measured against the model (validation period).
+    pub lines: Vec<LineCheck>,
+    /// The designed LQR's largest closed-loop eigenvalue magnitude, when designed.
+    pub lqr_max_abs_eig: Option<f64>,
+}
+
+/// Why no model came out.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IdentifyError {
+    /// Not enough samples.
+    #[error("too little data: {have} samples, need {need} (two excitation periods of {period} s)")]
+    TooLittleData {
+        /// Samples recorded.
+        have: usize,
+        /// Samples needed.
+        need: usize,
+        /// Period, s.
+        period: f64,
+    },
+    /// `d` is (nearly) zero over a segment, or the record says nothing of the excitation.
+    #[error("the {0} segment has no excitation")]
+    NoExcitation(&'static str),
+    /// The record lacks the loop's description.
+    #[error("the record does not say which loop ran")]
+    NoController,
+    /// The initial estimate failed.
+    #[error("the initial estimate failed (the excited lines do not determine the model)")]
+    InitialEstimate,
+    /// The fit went nowhere usable.
+    #[error("the fit diverged: {0}")]
+    Diverged(String),
+}
+
+/// Settings of an identification.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentifySettings {
+    /// Accept only when every validation fit reaches this, percent.
+    pub fit_min: f64,
+    /// LM iteration limit.
+    pub max_iterations: usize,
+    /// Residuals of the first seconds are left out (the loop's start transient), s.
+    pub skip_seconds: f64,
+}
+
+impl Default for IdentifySettings {
+    fn default() -> Self {
+        Self {
+            fit_min: 40.0,
+            max_iterations: 100,
+            skip_seconds: 1.0,
+        }
+    }
+}
+
+fn fit(measured: &[Outputs], simulated: &[Outputs], channel: usize) -> f64 {
+    let n = measured.len() as f64;
+    let mean = measured.iter().map(|m| m[channel]).sum::<f64>() / n;
+    let err: f64 = measured
+        .iter()
+        .zip(simulated)
+        .map(|(m, s)| (m[channel] - s[channel]).powi(2))
+        .sum();
+    let var: f64 = measured.iter().map(|m| (m[channel] - mean).powi(2)).sum();
+    100.0 * (1.0 - (err / var.max(1e-300)).sqrt())
+}
+
+fn fits(measured: &[Outputs], simulated: &[Outputs]) -> Fits {
+    Fits {
+        tilt: fit(measured, simulated, 0),
+        pos_rate: fit(measured, simulated, 1),
+        tilt_rate: fit(measured, simulated, 2),
+    }
+}
+
+struct Problem<'a> {
+    record: &'a PlaneRecord,
+    controller: experiment::LoopRecord,
+    ts: f64,
+    radius: f64,
+    estimation: Segment,
+    skip: usize,
+    measured: Vec<Outputs>,
+    scale: [f64; 3],
+    scratch: Vec<Outputs>,
+}
+
+impl Problem<'_> {
+    fn residual_count(&self) -> usize {
+        3 * (self.estimation.len - self.skip)
+    }
+
+    /// Residuals for `p1..p8`, the initial state and the tilt offset.
+    fn residuals(&mut self, p: &[f64; 8], x0: &[f64; 3], offset: f64, out: &mut [f64]) -> bool {
+        let model = PlanarModel::new(*p);
+        if !model.is_usable() {
+            return false;
+        }
+        simulate(
+            p,
+            x0,
+            offset,
+            self.record,
+            &self.controller,
+            self.ts,
+            self.radius,
+            self.estimation,
+            &mut self.scratch,
+        );
+        for (i, (m, s)) in self.measured[self.skip..]
+            .iter()
+            .zip(&self.scratch[self.skip..])
+            .enumerate()
+        {
+            for c in 0..3 {
+                out[3 * i + c] = (s[c] - m[c]) / self.scale[c];
+            }
+        }
+        out.iter().all(|v| v.is_finite())
+    }
+}
+
+fn std_dev(values: impl Iterator<Item = f64> + Clone) -> f64 {
+    let n = values.clone().count() as f64;
+    let mean = values.clone().sum::<f64>() / n;
+    (values.map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt()
+}
+
+/// Identifies one plane of an experiment. `truth`, in SITL, gives `fit_truth_percent`;
+/// `initial` overrides the initial estimate (to test convergence from a poor start).
+///
+/// # Errors
+/// [`IdentifyError`] for too little data, no excitation, or a fit that went nowhere: a refusal,
+/// never a model.
+pub fn identify_plane(
+    experiment: &Experiment,
+    record: &PlaneRecord,
+    params: &Params,
+    settings: &IdentifySettings,
+    truth: Option<[f64; 8]>,
+    initial: Option<[f64; 8]>,
+) -> Result<Identification, IdentifyError> {
+    let started = Instant::now();
+    let ts = experiment.ts;
+    let period_samples = (experiment.period / ts).round() as usize;
+    let need = 2 * period_samples;
+    if record.len() < need || period_samples < 100 {
+        return Err(IdentifyError::TooLittleData {
+            have: record.len(),
+            need,
+            period: experiment.period,
+        });
+    }
+    let controller = record.controller.ok_or(IdentifyError::NoController)?;
+    let multisine = record
+        .multisine
+        .ok_or(IdentifyError::NoExcitation("recorded"))?;
+    // The first sample gives the controller's state before the segment.
+    let estimation = Segment {
+        start: 1,
+        len: period_samples - 1,
+    };
+    let validation = Segment {
+        start: period_samples,
+        len: period_samples,
+    };
+    for (name, seg) in [("estimation", estimation), ("validation", validation)] {
+        let rms = std_dev(record.d[seg.start..seg.start + seg.len].iter().copied());
+        if rms < 1e-6 {
+            return Err(IdentifyError::NoExcitation(name));
+        }
+    }
+    let bins = multisine.bins(experiment.period);
+    let p_initial = match initial {
+        Some(p) => p,
+        None => initial::frequency_domain_estimate(record, 0, period_samples, &bins, ts)
+            .ok_or(IdentifyError::InitialEstimate)?,
+    };
+    let measured_est = measured(record, estimation);
+    let scale = [0, 1, 2].map(|c| std_dev(measured_est.iter().map(|m| m[c])).max(1e-9));
+    let mut problem = Problem {
+        record,
+        controller,
+        ts,
+        radius: experiment.ball_radius,
+        estimation,
+        skip: ((settings.skip_seconds / ts) as usize).min(period_samples / 2),
+        measured: measured_est,
+        scale,
+        scratch: vec![[0.0; 3]; period_samples],
+    };
+    let first = problem.measured[0];
+    let offset0 =
+        problem.measured.iter().map(|m| m[0]).sum::<f64>() / problem.measured.len() as f64;
+    let x0 = [first[0] - offset0, first[1], first[2]];
+    let n_res = problem.residual_count();
+    let mut start = p_initial.to_vec();
+    start.extend_from_slice(&x0);
+    start.push(offset0);
+    let outcome = lm::levenberg_marquardt(&start, n_res, settings.max_iterations, |v, out| {
+        let p: [f64; 8] = v[..8].try_into().expect("8 parameters");
+        let x0: [f64; 3] = v[8..11].try_into().expect("3 initial states");
+        problem.residuals(&p, &x0, v[11], out)
+    });
+    if !outcome.cost.is_finite() || outcome.x.iter().any(|v| !v.is_finite()) {
+        return Err(IdentifyError::Diverged(
+            "the simulation error is not finite".into(),
+        ));
+    }
+    let p: [f64; 8] = outcome.x[..8].try_into().expect("8 parameters");
+    let x0: [f64; 3] = outcome.x[8..11].try_into().expect("3 initial states");
+    let offset = outcome.x[11];
+
+    // Validation: a pure simulation of both periods from the estimated initial state.
+    let whole = Segment {
+        start: 1,
+        len: need - 1,
+    };
+    let measured_all = measured(record, whole);
+    let simulate_all = |p: &[f64; 8], x0: &[f64; 3], offset: f64| {
+        let mut out = vec![[0.0; 3]; whole.len];
+        simulate(
+            p,
+            x0,
+            offset,
+            record,
+            &controller,
+            ts,
+            experiment.ball_radius,
+            whole,
+            &mut out,
+        );
+        out
+    };
+    let simulated = simulate_all(&p, &x0, offset);
+    let v = validation.start - whole.start;
+    let fit_percent = fits(&measured_all[v..], &simulated[v..]);
+    if !(fit_percent.min().is_finite() && fit_percent.min() > -100.0) {
+        return Err(IdentifyError::Diverged(format!(
+            "validation fits {fit_percent:?}"
+        )));
+    }
+    let fit_truth_percent = truth.map(|tp| {
+        // The truth's own best initial state and offset on the same data.
+        let start = [x0[0], x0[1], x0[2], offset];
+        let fit = lm::levenberg_marquardt(&start, n_res, 10, |v, out| {
+            let x: [f64; 3] = v[..3].try_into().expect("3 initial states");
+            problem.residuals(&tp, &x, v[3], out)
+        });
+        let x: [f64; 3] = fit.x[..3].try_into().expect("3 initial states");
+        let sim = simulate_all(&tp, &x, fit.x[3]);
+        fits(&measured_all[v..], &sim[v..])
+    });
+    let lines = line_checks(
+        record,
+        &simulated[v..],
+        validation,
+        &bins,
+        &multisine.frequencies,
+    );
+
+    let design = design_lqr(&PlanarModel::new(p), ModelSource::Identified, params, ts);
+    let lqr_max_abs_eig = design.as_ref().ok().map(|d| d.max_abs_eig);
+    let (accepted, reason) = if fit_percent.min() < settings.fit_min {
+        (
+            false,
+            format!(
+                "a validation fit is below {:.0} %: {:.1} / {:.1} / {:.1}",
+                settings.fit_min, fit_percent.tilt, fit_percent.pos_rate, fit_percent.tilt_rate
+            ),
+        )
+    } else {
+        match &design {
+            Err(e) => (false, format!("no LQR can be designed on it: {e}")),
+            Ok(d) if d.max_abs_eig >= 1.0 => (
+                false,
+                format!(
+                    "its LQR does not stabilise it (max |eig| {:.4})",
+                    d.max_abs_eig
+                ),
+            ),
+            Ok(_) if !outcome.converged => (false, "the fit did not converge".into()),
+            Ok(_) => (
+                true,
+                "validation fits above the threshold and a stabilising LQR".into(),
+            ),
+        }
+    };
+    Ok(Identification {
+        plane: record.plane.clone(),
+        p,
+        p_initial,
+        tilt_offset: offset,
+        fit_percent,
+        fit_truth_percent,
+        accepted,
+        reason,
+        iterations: outcome.iterations,
+        seconds: started.elapsed().as_secs_f64(),
+        samples: need,
+        lines,
+        lqr_max_abs_eig,
+    })
+}
+
+fn line_checks(
+    record: &PlaneRecord,
+    simulated_validation: &[Outputs],
+    seg: Segment,
+    bins: &[usize; 5],
+    hz: &[f64; 5],
+) -> Vec<LineCheck> {
+    use nalgebra::Complex;
+    let n = seg.len;
+    let dft = |values: &mut dyn Iterator<Item = f64>, bin: usize| {
+        let w = -2.0 * std::f64::consts::PI * bin as f64 / n as f64;
+        let mut acc = Complex::new(0.0, 0.0);
+        for (k, v) in values.enumerate() {
+            let (s, c) = (w * k as f64).sin_cos();
+            acc += Complex::new(c * v, s * v);
+        }
+        acc
+    };
+    bins.iter()
+        .zip(hz)
+        .map(|(&bin, &f)| {
+            let d = dft(&mut record.d[seg.start..seg.start + n].iter().copied(), bin);
+            let measured = [1, 2, 3].map(|c| {
+                (dft(
+                    &mut record.x[seg.start..seg.start + n].iter().map(|x| x[c]),
+                    bin,
+                ) / d)
+                    .norm()
+            });
+            let model = [0, 1, 2].map(|c| {
+                (dft(&mut simulated_validation[..n].iter().map(|s| s[c]), bin) / d).norm()
+            });
+            LineCheck {
+                hz: f,
+                measured,
+                model,
+            }
+        })
+        .collect()
+}
+
+/// Identifies every plane of an experiment.
+pub fn identify(
+    experiment: &Experiment,
+    params: &Params,
+    settings: &IdentifySettings,
+    truth: Option<[f64; 8]>,
+) -> Vec<Result<Identification, IdentifyError>> {
+    experiment
+        .planes
+        .iter()
+        .map(|record| identify_plane(experiment, record, params, settings, truth, None))
+        .collect()
+}

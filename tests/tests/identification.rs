@@ -1,0 +1,262 @@
+//! Identification recovers the simulated plant's own linearization from closed-loop data.
+//! Every test records a real IDENTIFY run: the double loop balancing the nonlinear plant with
+//! its sensor noise, the multisine added to the speed error.
+
+use std::path::PathBuf;
+
+use autopilot::identify::direct::direct_least_squares;
+use autopilot::identify::experiment::Experiment;
+use autopilot::identify::{Identification, IdentifyError, IdentifySettings, identify_plane};
+use autopilot::runtime::{IdentifyConfig, RunConfig, Scheduled, Speed, install_model, run};
+use autopilot::{Command, Mode, ModelSource, P, Params, PlanarModel};
+use hal::{Board, LinearModel, Plane, Plant, PlantParams, SimBoard};
+
+/// Records an IDENTIFY run of the y plane; returns it with the plant's true `p1..p8`.
+fn record(seed: u64, plant: PlantParams) -> (Experiment, [f64; 8]) {
+    let plant = Plant::new(plant, seed);
+    let truth = plant.linearize().paper_parameters();
+    let mut board = SimBoard::new(plant);
+    let mut core = tests::core();
+    let path: PathBuf =
+        std::env::temp_dir().join(format!("ballbot-id-{}-{seed}.json", std::process::id()));
+    let config = RunConfig {
+        duration: 2.0 + 5.0 + 200.0 + 0.5,
+        speed: Speed::Max,
+        schedule: vec![
+            Scheduled {
+                t: 0.2,
+                command: Command::SetParam(P::ID_PLANES, 2.0),
+            },
+            Scheduled {
+                t: 0.2,
+                command: Command::Arm,
+            },
+            Scheduled {
+                t: 2.0,
+                command: Command::SetMode(Mode::Identify),
+            },
+        ],
+        stop_on_fall: true,
+        settle: 2.0,
+        give_up_after: None,
+        identify: IdentifyConfig {
+            truth: None,
+            then: None,
+            experiment_path: Some(path.clone()),
+            wait: true,
+        },
+    };
+    let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
+    assert!(!summary.fallen, "the robot fell during IDENTIFY");
+    let experiment = Experiment::load(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    (experiment, truth)
+}
+
+fn identify(
+    experiment: &Experiment,
+    truth: [f64; 8],
+    initial: Option<[f64; 8]>,
+) -> Result<Identification, IdentifyError> {
+    let settings = IdentifySettings::default();
+    identify_plane(
+        experiment,
+        &experiment.planes[0],
+        &Params::default(),
+        &settings,
+        Some(truth),
+        initial,
+    )
+}
+
+/// The tolerances: 5 % for p3, p6 and every A entry at least a tenth of the largest in
+/// its row, 15 % for the smaller ones.
+fn check_tolerances(p: &[f64; 8], truth: &[f64; 8]) -> Vec<String> {
+    let rows = [[0usize, 1, 6], [3, 4, 7]];
+    let mut bad = Vec::new();
+    let mut check = |i: usize, tol: f64| {
+        let err = (p[i] - truth[i]).abs() / truth[i].abs();
+        if err > tol {
+            bad.push(format!(
+                "p{} off by {:.1} % (allowed {:.0} %)",
+                i + 1,
+                100.0 * err,
+                100.0 * tol
+            ));
+        }
+    };
+    check(2, 0.05);
+    check(5, 0.05);
+    for row in rows {
+        let largest = row.iter().map(|&i| truth[i].abs()).fold(0.0, f64::max);
+        for i in row {
+            check(
+                i,
+                if truth[i].abs() >= largest / 10.0 {
+                    0.05
+                } else {
+                    0.15
+                },
+            );
+        }
+    }
+    bad
+}
+
+fn unstable_pole(p: &[f64; 8]) -> f64 {
+    LinearModel::from_paper_parameters(p)
+        .poles()
+        .iter()
+        .map(|(re, _)| *re)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+#[test]
+fn five_seeds_recover_the_plants_parameters() {
+    for seed in 1..=5 {
+        let (experiment, truth) = record(seed, PlantParams::default());
+        let id = identify(&experiment, truth, None).unwrap();
+        let bad = check_tolerances(&id.p, &truth);
+        assert!(bad.is_empty(), "seed {seed}: {bad:?}");
+        let f = id.fit_percent;
+        let t = id.fit_truth_percent.unwrap();
+        for (name, fit, ceiling) in [
+            ("tilt", f.tilt, t.tilt),
+            ("pos'", f.pos_rate, t.pos_rate),
+            ("tilt'", f.tilt_rate, t.tilt_rate),
+        ] {
+            assert!(fit >= 85.0, "seed {seed}: {name} fit {fit:.1} %");
+            assert!(
+                fit >= ceiling - 1.0,
+                "seed {seed}: {name} fit {fit:.1} % vs the truth's {ceiling:.1} %"
+            );
+        }
+        let (pole, true_pole) = (unstable_pole(&id.p), unstable_pole(&truth));
+        assert!(
+            (pole - true_pole).abs() <= 0.03 * true_pole,
+            "seed {seed}: pole {pole} vs {true_pole}"
+        );
+        assert!(id.accepted, "seed {seed}: {}", id.reason);
+    }
+}
+
+#[test]
+fn a_start_50_percent_off_converges_to_the_same_answer() {
+    let (experiment, truth) = record(6, PlantParams::default());
+    let ours = identify(&experiment, truth, None).unwrap();
+    let poor = truth.map(|v| 1.5 * v);
+    let from_poor = identify(&experiment, truth, Some(poor)).unwrap();
+    for i in 0..8 {
+        let diff = (from_poor.p[i] - ours.p[i]).abs() / ours.p[i].abs();
+        assert!(
+            diff < 0.005,
+            "p{} {} vs {}",
+            i + 1,
+            from_poor.p[i],
+            ours.p[i]
+        );
+    }
+}
+
+#[test]
+fn direct_least_squares_is_biased_where_the_indirect_method_is_not() {
+    let (experiment, truth) = record(7, PlantParams::default());
+    let direct = direct_least_squares(&experiment.planes[0], experiment.ts).unwrap();
+    let worst = (0..8)
+        .map(|i| (direct[i] - truth[i]).abs() / truth[i].abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst > 0.20,
+        "direct least squares within {:.1} %",
+        100.0 * worst
+    );
+    let ours = identify(&experiment, truth, None).unwrap();
+    assert!(check_tolerances(&ours.p, &truth).is_empty());
+}
+
+/// Balances the default plant from 3 deg for `seconds` in LQR designed on `p`.
+fn balances_with(p: [f64; 8], seconds: f64, seed: u64) -> f64 {
+    let model = PlanarModel::new(p);
+    let mut core = tests::core();
+    install_model(&mut core, [model, model], ModelSource::Identified).unwrap();
+    let mut board = SimBoard::new(tests::plant_at([3.0, -2.0], seed));
+    let summary = tests::run_in_process(&mut board, &mut core, &tests::hold_in(Mode::Lqr, seconds));
+    assert!(!summary.fallen && summary.final_mode == Mode::Lqr);
+    for plane in Plane::BOTH {
+        assert!(board.plant().unwrap().position(plane).abs() < 0.1);
+    }
+    summary.tilt_deg.max_abs()
+}
+
+#[test]
+fn the_lqr_of_the_identified_model_balances_120_s() {
+    let (experiment, truth) = record(8, PlantParams::default());
+    let id = identify(&experiment, truth, None).unwrap();
+    assert!(id.accepted);
+    let max_tilt = balances_with(id.p, 120.0, 9);
+    assert!(max_tilt < 1.0, "max tilt {max_tilt}");
+}
+
+#[test]
+fn five_times_the_noise_still_gives_a_model_whose_lqr_balances() {
+    let mut noisy = PlantParams::default();
+    noisy.imu.tilt_sigma_deg *= 5.0;
+    noisy.imu.rate_sigma_dps *= 5.0;
+    noisy.trackball.noise_counts *= 5.0;
+    let (experiment, truth) = record(10, noisy);
+    let id = identify(&experiment, truth, None).unwrap();
+    let errors: Vec<String> = (0..8)
+        .map(|i| {
+            format!(
+                "p{} {:+.1} %",
+                i + 1,
+                100.0 * (id.p[i] - truth[i]) / truth[i]
+            )
+        })
+        .collect();
+    println!(
+        "5x noise: {errors:?}, fits {:?}, truth fits {:?}",
+        id.fit_percent, id.fit_truth_percent
+    );
+    assert!(id.accepted, "{}", id.reason);
+    let max_tilt = balances_with(id.p, 60.0, 11);
+    assert!(max_tilt < 2.0, "max tilt {max_tilt}");
+}
+
+#[test]
+fn bad_data_is_refused_with_the_reason_never_made_a_model() {
+    let (experiment, truth) = record(12, PlantParams::default());
+    // Too little data: one and a half periods.
+    let mut short = experiment.clone();
+    let keep = short.planes[0].len() * 3 / 4;
+    let r = &mut short.planes[0];
+    r.d.truncate(keep);
+    r.x.truncate(keep);
+    r.u.truncate(keep);
+    r.error.truncate(keep);
+    r.integral.truncate(keep);
+    let err = identify(&short, truth, None).unwrap_err();
+    assert!(matches!(err, IdentifyError::TooLittleData { .. }), "{err}");
+    assert!(err.to_string().contains("too little data"));
+    // A segment without excitation.
+    let mut quiet = experiment.clone();
+    let half = quiet.planes[0].len() / 2;
+    quiet.planes[0].d[half..].iter_mut().for_each(|d| *d = 0.0);
+    let err = identify(&quiet, truth, None).unwrap_err();
+    assert_eq!(err, IdentifyError::NoExcitation("validation"));
+    // Data that no model of this structure explains: the fit is refused.
+    let mut garbage = experiment.clone();
+    let n = garbage.planes[0].len();
+    for (k, x) in garbage.planes[0].x.iter_mut().enumerate() {
+        let shuffled = (k * 7919) % n;
+        x[2] = ((shuffled as f64) * 0.37).sin() * 0.05;
+    }
+    match identify(&garbage, truth, None) {
+        Err(e) => assert!(!e.to_string().is_empty()),
+        Ok(id) => assert!(
+            !id.accepted && !id.reason.is_empty(),
+            "accepted garbage: {:?}",
+            id.fit_percent
+        ),
+    }
+}
