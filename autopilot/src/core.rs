@@ -260,10 +260,12 @@ impl Core {
         }
     }
 
+    /// Whether some plane has a model whose LQR is stable (a plane without one keeps the
+    /// double loop in LQR and TRACK).
     fn model_accepted(&self) -> bool {
         self.lqr
             .iter()
-            .all(|d| d.is_some_and(|d| d.max_abs_eig < 1.0))
+            .any(|d| d.is_some_and(|d| d.max_abs_eig < 1.0))
     }
 
     fn set_mode(&mut self, to: Mode, events: &mut Events) {

@@ -309,6 +309,15 @@ fn main() -> Result<()> {
                 ))?;
                 std::fs::write(dir.join("identification.json"), json)?;
                 std::fs::write(dir.join("identification.md"), markdown)?;
+                for outcome in &outcomes {
+                    if let Ok(id) = &outcome.result
+                        && let Some(record) = data.planes.iter().find(|r| r.plane == outcome.plane)
+                    {
+                        for ext in ["png", "svg"] {
+                            autopilot::identify::write_plots(&dir, ext, &data, record, id)?;
+                        }
+                    }
+                }
                 println!("written to {}", dir.display());
             }
         }

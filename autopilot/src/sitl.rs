@@ -172,7 +172,7 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
         .duration
         .unwrap_or(options.scenario.default_duration(core.params()));
     let mut schedule = Vec::new();
-    let needs_model = matches!(options.scenario, Scenario::BalanceLqr | Scenario::Pipeline);
+    let needs_model = matches!(options.scenario, Scenario::BalanceLqr);
     if needs_model {
         let from_params = [Plane::X, Plane::Y].map(|p| params_model(core.params(), p));
         let (models, source) = match from_params {

@@ -132,3 +132,66 @@ fn params_lists_every_parameter() {
         assert!(text.contains(spec.name), "{} missing", spec.name);
     }
 }
+
+#[test]
+fn identify_repeats_the_identification_offline_from_the_experiment_file() {
+    let experiment = temp("experiment.json");
+    let report_path = temp("identify-report.json");
+    let out = ballbot(&[
+        "sitl",
+        "--identify",
+        "y",
+        "--seed",
+        "2",
+        "--duration",
+        "215",
+        "--experiment",
+        experiment.to_str().unwrap(),
+        "--report",
+        report_path.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let online = report(&report_path)["identification"][0].clone();
+    assert_eq!(online["accepted"], true);
+    let dir = temp("identify-out");
+    let out = ballbot(&[
+        "identify",
+        experiment.to_str().unwrap(),
+        "--plane",
+        "y",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let offline: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("identification.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        offline[0]["p"], online["p"],
+        "the same data gives the same answer"
+    );
+    for file in [
+        "identification.md",
+        "identification_y_fit.png",
+        "identification_y_lines.svg",
+    ] {
+        assert!(dir.join(file).exists(), "{file}");
+    }
+    // A plane the experiment does not have, and a file that is no experiment.
+    let out = ballbot(&["identify", experiment.to_str().unwrap(), "--plane", "x"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no plane `x`"));
+    let bogus = temp("bogus.json");
+    std::fs::write(&bogus, "{\"hello\": 1}").unwrap();
+    let out = ballbot(&["identify", bogus.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not an IDENTIFY recording"));
+}

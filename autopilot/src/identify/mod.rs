@@ -15,6 +15,7 @@ pub mod experiment;
 pub mod initial;
 pub mod lm;
 pub mod multisine;
+pub mod plots;
 pub mod summary;
 
 use std::time::Instant;
@@ -66,6 +67,8 @@ pub struct Identification {
     pub p_initial: [f64; 8],
     /// The estimated offset of the tilt measurement, rad.
     pub tilt_offset: f64,
+    /// The estimated plant state `[tilt, pos', tilt']` at the record's second sample.
+    pub initial_state: [f64; 3],
     /// Validation fits.
     pub fit_percent: Fits,
     /// SITL: the true linearization's fit on the same data (the noise ceiling).
@@ -372,6 +375,7 @@ pub fn identify_plane(
         p,
         p_initial,
         tilt_offset: offset,
+        initial_state: x0,
         fit_percent,
         fit_truth_percent,
         accepted,
@@ -423,6 +427,77 @@ fn line_checks(
             }
         })
         .collect()
+}
+
+/// The validation period's measured and simulated outputs of an identification (for plots).
+pub fn validation_outputs(
+    experiment: &Experiment,
+    record: &PlaneRecord,
+    id: &Identification,
+) -> Option<(Vec<Outputs>, Vec<Outputs>)> {
+    let controller = record.controller?;
+    let n = (experiment.period / experiment.ts).round() as usize;
+    if record.len() < 2 * n {
+        return None;
+    }
+    let whole = Segment {
+        start: 1,
+        len: 2 * n - 1,
+    };
+    let mut simulated = vec![[0.0; 3]; whole.len];
+    simulate(
+        &id.p,
+        &id.initial_state,
+        id.tilt_offset,
+        record,
+        &controller,
+        experiment.ts,
+        experiment.ball_radius,
+        whole,
+        &mut simulated,
+    );
+    let measured = measured(record, whole);
+    let v = n - 1;
+    Some((measured[v..].to_vec(), simulated[v..].to_vec()))
+}
+
+/// Writes the identification's figures into `dir`: `identification_{plane}_fit.{ext}` (the
+/// first 20 s of the validation period) and `identification_{plane}_lines.{ext}`.
+///
+/// # Errors
+/// [`plots::PlotError`].
+pub fn write_plots(
+    dir: &std::path::Path,
+    ext: &str,
+    experiment: &Experiment,
+    record: &PlaneRecord,
+    id: &Identification,
+) -> Result<Vec<std::path::PathBuf>, plots::PlotError> {
+    let mut written = Vec::new();
+    if let Some((measured, simulated)) = validation_outputs(experiment, record, id) {
+        let n = ((20.0 / experiment.ts) as usize).min(measured.len());
+        let path = dir.join(format!("identification_{}_fit.{ext}", id.plane));
+        let title = format!(
+            "plane {}: measured vs model on validation data (fits {:.1} / {:.1} / {:.1} %)",
+            id.plane, id.fit_percent.tilt, id.fit_percent.pos_rate, id.fit_percent.tilt_rate
+        );
+        plots::plot_fit(
+            &path,
+            &title,
+            &measured[..n],
+            &simulated[..n],
+            experiment.ts,
+        )?;
+        written.push(path);
+    }
+    let path = dir.join(format!("identification_{}_lines.{ext}", id.plane));
+    plots::plot_lines(
+        &path,
+        &format!("plane {}: response to d at the excited lines", id.plane),
+        &id.lines,
+    )?;
+    written.push(path);
+    Ok(written)
 }
 
 /// Identifies every plane of an experiment.

@@ -1,0 +1,70 @@
+//! Identification of 200 s (two periods: 100 s to estimate, 100 s to validate) of 200 Hz data
+//! from a simulated IDENTIFY run of the y plane. The file it identifies is written to
+//! `target/identify-bench-experiment.json` for `bench/identify_scipy.py`.
+
+use autopilot::identify::experiment::Experiment;
+use autopilot::identify::{IdentifySettings, identify_plane};
+use autopilot::runtime::{IdentifyConfig, RunConfig, Scheduled, Speed, run};
+use autopilot::{Command, Core, Mode, P, Params};
+use criterion::{Criterion, criterion_group, criterion_main};
+use hal::{Plant, PlantParams, SimBoard};
+
+fn experiment() -> Experiment {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/identify-bench-experiment.json");
+    let mut board = SimBoard::new(Plant::new(PlantParams::default(), 1));
+    let mut core = Core::new(Params::default(), 45f64.to_radians());
+    let config = RunConfig {
+        duration: 207.5,
+        speed: Speed::Max,
+        schedule: vec![
+            Scheduled {
+                t: 0.2,
+                command: Command::SetParam(P::ID_PLANES, 2.0),
+            },
+            Scheduled {
+                t: 0.2,
+                command: Command::Arm,
+            },
+            Scheduled {
+                t: 2.0,
+                command: Command::SetMode(Mode::Identify),
+            },
+        ],
+        stop_on_fall: true,
+        settle: 2.0,
+        give_up_after: None,
+        identify: IdentifyConfig {
+            experiment_path: Some(path.clone()),
+            wait: true,
+            ..IdentifyConfig::default()
+        },
+    };
+    run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
+    Experiment::load(&path).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let experiment = experiment();
+    let params = Params::default();
+    let settings = IdentifySettings::default();
+    let mut group = c.benchmark_group("identify");
+    group.sample_size(10);
+    group.bench_function("y_plane_200s_at_200hz", |b| {
+        b.iter(|| {
+            identify_plane(
+                &experiment,
+                &experiment.planes[0],
+                &params,
+                &settings,
+                None,
+                None,
+            )
+            .unwrap()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,219 @@
+//! The paper's figures for an identification: measured against simulated outputs over the
+//! validation period (its model-output figure), and the magnitudes at the excited lines.
+//! PNG or SVG by the file's extension.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::LineCheck;
+use super::closed_loop::Outputs;
+
+/// Why a plot was not written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw {path}: {message}")]
+pub struct PlotError {
+    /// The file.
+    pub path: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+fn failed(path: &Path, e: impl std::fmt::Display) -> PlotError {
+    PlotError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Draws with `$paint(&root, ...)` on an SVG or PNG drawing area, by the file's extension.
+macro_rules! draw {
+    ($path:expr, $size:expr, $paint:ident ( $($arg:expr),* )) => {{
+        let path: &Path = $path;
+        if path.extension().is_some_and(|e| e == "svg") {
+            let root = SVGBackend::new(path, $size).into_drawing_area();
+            $paint(&root, $($arg),*).map_err(|e| failed(path, e))?;
+            root.present().map_err(|e| failed(path, e))
+        } else {
+            let root = BitMapBackend::new(path, $size).into_drawing_area();
+            $paint(&root, $($arg),*).map_err(|e| failed(path, e))?;
+            root.present().map_err(|e| failed(path, e))
+        }
+    }};
+}
+
+const CHANNELS: [(&str, f64); 3] = [
+    ("tilt [deg]", 57.29577951308232),
+    ("ball speed [cm/s]", 100.0),
+    ("tilt rate [deg/s]", 57.29577951308232),
+];
+
+fn fit_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    measured: &[Outputs],
+    simulated: &[Outputs],
+    ts: f64,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (top, body) = root.split_vertically(30);
+    top.titled(title, ("sans-serif", 20))
+        .map_err(|e| e.to_string())?;
+    let panels = body.split_evenly((3, 1));
+    for (c, panel) in panels.iter().enumerate() {
+        let (name, scale) = CHANNELS[c];
+        let m: Vec<(f64, f64)> = measured
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (k as f64 * ts, v[c] * scale))
+            .collect();
+        let s: Vec<(f64, f64)> = simulated
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (k as f64 * ts, v[c] * scale))
+            .collect();
+        let lo = m
+            .iter()
+            .chain(&s)
+            .map(|p| p.1)
+            .fold(f64::INFINITY, f64::min);
+        let hi = m
+            .iter()
+            .chain(&s)
+            .map(|p| p.1)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let pad = 0.05 * (hi - lo).max(1e-9);
+        let t_end = measured.len() as f64 * ts;
+        let mut chart = ChartBuilder::on(panel)
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("time [s]")
+            .y_desc(name)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(LineSeries::new(m, BLUE.stroke_width(1)))
+            .map_err(|e| e.to_string())?
+            .label("measured")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+        chart
+            .draw_series(LineSeries::new(s, RED.stroke_width(1)))
+            .map_err(|e| e.to_string())?
+            .label("model (simulated from d)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// Measured against simulated outputs (tilt, ball speed, tilt rate), one panel each.
+///
+/// # Errors
+/// [`PlotError`] when the file cannot be drawn.
+pub fn plot_fit(
+    path: &Path,
+    title: &str,
+    measured: &[Outputs],
+    simulated: &[Outputs],
+    ts: f64,
+) -> Result<(), PlotError> {
+    draw!(
+        path,
+        (1200, 900),
+        fit_panels(title, measured, simulated, ts)
+    )
+}
+
+fn line_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    lines: &[LineCheck],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (top, body) = root.split_vertically(30);
+    top.titled(title, ("sans-serif", 20))
+        .map_err(|e| e.to_string())?;
+    let panels = body.split_evenly((1, 3));
+    let names = [
+        "|tilt / d| [rad s/m]",
+        "|speed / d|",
+        "|tilt rate / d| [rad/m]",
+    ];
+    for (c, panel) in panels.iter().enumerate() {
+        let values: Vec<f64> = lines
+            .iter()
+            .flat_map(|l| [l.measured[c], l.model[c]])
+            .collect();
+        let lo = values
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            .max(1e-9)
+            * 0.5;
+        let hi = values
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+            .max(1e-9)
+            * 2.0;
+        let mut chart = ChartBuilder::on(panel)
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d((0.3f64..8.0f64).log_scale(), (lo..hi).log_scale())
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("frequency [Hz]")
+            .y_desc(names[c])
+            .y_label_formatter(&|v| format!("{v:.3}"))
+            .x_label_formatter(&|v| format!("{v:.1}"))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(
+                lines
+                    .iter()
+                    .map(|l| Circle::new((l.hz, l.measured[c]), 5, BLUE.filled())),
+            )
+            .map_err(|e| e.to_string())?
+            .label("measured")
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, BLUE.filled()));
+        chart
+            .draw_series(
+                lines
+                    .iter()
+                    .map(|l| Cross::new((l.hz, l.model[c]), 6, RED.stroke_width(2))),
+            )
+            .map_err(|e| e.to_string())?
+            .label("model")
+            .legend(|(x, y)| Cross::new((x + 10, y), 4, RED));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// The magnitude from `d` to each channel at the excited lines, measured and modelled.
+///
+/// # Errors
+/// [`PlotError`] when the file cannot be drawn.
+pub fn plot_lines(path: &Path, title: &str, lines: &[LineCheck]) -> Result<(), PlotError> {
+    draw!(path, (1200, 450), line_panels(title, lines))
+}
