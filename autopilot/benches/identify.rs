@@ -39,6 +39,7 @@ fn experiment() -> Experiment {
             wait: true,
             ..IdentifyConfig::default()
         },
+        export_qps: None,
     };
     run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
     Experiment::load(&path).unwrap()

@@ -27,6 +27,7 @@ fn trial(set: &[(P, f64)], seconds: f64) -> (bool, f64, f64) {
         settle: 2.0,
         give_up_after: None,
         identify: Default::default(),
+        export_qps: None,
     };
     let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
     (

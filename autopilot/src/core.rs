@@ -7,11 +7,15 @@
 use hal::{Kinematics, MotorCommand, PlanarCommand, Plane, SensorFrame, SensorStatus};
 
 use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
-use crate::control::{DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper};
+use crate::control::{
+    Butterworth2, DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper,
+};
 use crate::design::LqrDesign;
 use crate::identify::experiment::{InnerRecord, LoopRecord};
 use crate::identify::multisine::{self, Multisine, Phases};
 use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode};
+use crate::mpc::reference::Reference;
+use crate::mpc::{DualModeMpc, SolveKind};
 use crate::params::{P, Params};
 
 /// Gains derived from the parameters (rebuilt when a parameter changes).
@@ -121,6 +125,10 @@ pub struct Telemetry {
     pub inner_error: [f64; 2],
     /// The inner PID's integral per plane, m.
     pub inner_integral: [f64; 2],
+    /// The MPC's raw input per plane (held between solves), steps/s.
+    pub mpc_raw: [f64; 2],
+    /// The position reference now, per plane, m.
+    pub reference: [f64; 2],
 }
 
 /// A running IDENTIFY: which planes, their multisines, and when it started.
@@ -149,8 +157,35 @@ pub struct TickOutput {
     pub events: Events,
 }
 
+/// The last MPC solve of a plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcStep {
+    /// Frame time, us.
+    pub time_us: u64,
+    /// The predictor state `[pos - hold, tilt, pos', tilt', u_prev]`.
+    pub z0: [f64; 5],
+    /// The first input.
+    pub u0: f64,
+    /// How it was solved.
+    pub kind: SolveKind,
+}
+
+/// TRACK's state: the reference, where it is measured from, the MPC inputs.
+#[derive(Debug)]
+struct Tracking {
+    mpc: [Option<Box<DualModeMpc>>; 2],
+    reference: Reference,
+    origin: [f64; 2],
+    raw: [f64; 2],
+    filters: [Butterworth2; 2],
+    tick: u64,
+    horizon_refs: [Vec<f64>; 2],
+    last: [Option<MpcStep>; 2],
+    force_failure: bool,
+}
+
 /// The control core.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Core {
     params: Params,
     gains: Gains,
@@ -169,6 +204,7 @@ pub struct Core {
     excitation: Option<Excitation>,
     last_d: [f64; 2],
     recording: bool,
+    tracking: Tracking,
 }
 
 fn finite_frame(frame: &SensorFrame) -> bool {
@@ -201,7 +237,52 @@ impl Core {
             excitation: None,
             last_d: [0.0; 2],
             recording: false,
+            tracking: Tracking {
+                mpc: [None, None],
+                reference: Reference::Hold { at: [0.0; 2] },
+                origin: [0.0; 2],
+                raw: [0.0; 2],
+                filters: [Butterworth2::new(1.0, 200.0); 2],
+                tick: 0,
+                horizon_refs: [Vec::new(), Vec::new()],
+                last: [None, None],
+                force_failure: false,
+            },
         }
+    }
+
+    /// Installs (or removes) the MPC of a plane. Call between ticks (it holds the QP).
+    pub fn set_mpc(&mut self, plane: Plane, mpc: Option<DualModeMpc>) {
+        let i = plane.index();
+        if let Some(m) = &mpc {
+            self.tracking.horizon_refs[i] = vec![0.0; m.settings().horizon];
+        }
+        self.tracking.mpc[i] = mpc.map(Box::new);
+    }
+
+    /// The MPC of a plane.
+    pub fn mpc(&self, plane: Plane) -> Option<&DualModeMpc> {
+        self.tracking.mpc[plane.index()].as_deref()
+    }
+
+    /// The last MPC solve of a plane.
+    pub fn last_mpc(&self, plane: Plane) -> Option<MpcStep> {
+        self.tracking.last[plane.index()]
+    }
+
+    /// Where TRACK measures its reference from (the position at TRACK's start).
+    pub fn track_origin(&self) -> [f64; 2] {
+        self.tracking.origin
+    }
+
+    /// The reference now being tracked (relative to [`Core::track_origin`]).
+    pub fn reference(&self) -> Reference {
+        self.tracking.reference
+    }
+
+    /// Tests: treat every MPC solve as failed.
+    pub fn force_mpc_failure(&mut self, on: bool) {
+        self.tracking.force_failure = on;
     }
 
     /// The running (or last started) IDENTIFY.
@@ -262,6 +343,10 @@ impl Core {
 
     /// Whether some plane has a model whose LQR is stable (a plane without one keeps the
     /// double loop in LQR and TRACK).
+    fn mpc_ready(&self) -> bool {
+        (0..2).all(|i| self.lqr[i].is_none() || self.tracking.mpc[i].is_some())
+    }
+
     fn model_accepted(&self) -> bool {
         self.lqr
             .iter()
@@ -283,6 +368,15 @@ impl Core {
                 for i in 0..2 {
                     self.position_ref[i] = self.last_states[i][0];
                 }
+            }
+            if to == Mode::Track {
+                let t = &mut self.tracking;
+                t.origin = self.position_ref;
+                t.reference = Reference::Hold { at: [0.0; 2] };
+                t.raw = [0.0; 2];
+                let fc = self.params.get(P::MPC_LPF_HZ);
+                t.filters = [Butterworth2::new(fc, 1.0 / self.gains.period); 2];
+                t.tick = 0;
             }
             self.mode = to;
         }
@@ -354,12 +448,10 @@ impl Core {
                     Mode::Track if !self.model_accepted() => {
                         return refuse(events, "TRACK needs an accepted model");
                     }
-                    Mode::Track => {
-                        return refuse(
-                            events,
-                            "TRACK needs the MPC, which this build does not have yet",
-                        );
+                    Mode::Track if !self.mpc_ready() => {
+                        return refuse(events, "TRACK needs the MPC of every plane with a model");
                     }
+                    Mode::Track => {}
                     Mode::Fallen => {
                         return refuse(events, "FALLEN is entered by the failsafe only");
                     }
@@ -377,6 +469,9 @@ impl Core {
                 ) {
                     events.push(Event::RedesignNeeded);
                 }
+            }
+            Command::SetReference(reference) => {
+                self.tracking.reference = reference;
             }
             Command::SetPositionRef(plane, pos) => {
                 if !pos.is_finite() {
@@ -493,11 +588,16 @@ impl Core {
                 }
             }
             Mode::Lqr | Mode::Track => {
+                let mpc_input = if self.mode == Mode::Track {
+                    self.track(frame.time_us, &states)
+                } else {
+                    [0.0; 2]
+                };
                 for i in 0..2 {
                     if let Some(design) = &self.lqr[i] {
                         let s = &states[i];
                         let error = [s[0] - self.position_ref[i], s[1], s[2], s[3]];
-                        planar[i] = self.feedback[i].update(&design.k, &error, 0.0);
+                        planar[i] = self.feedback[i].update(&design.k, &error, mpc_input[i]);
                     } else {
                         planar[i] = self.balance[i].update(&g.balance, &states[i], 0.0, dt);
                     }
@@ -546,6 +646,46 @@ impl Core {
         }
     }
 
+    /// TRACK's MPC step: every `ratio` ticks a solve per plane; every tick the filtered inputs.
+    fn track(&mut self, time_us: u64, states: &PlanarStates) -> [f64; 2] {
+        let t_now = time_us as f64 * 1e-6;
+        let tr = &mut self.tracking;
+        let mut out = [0.0; 2];
+        for i in 0..2 {
+            let (Some(mpc), Some(_)) = (tr.mpc[i].as_deref_mut(), self.lqr[i].as_ref()) else {
+                continue;
+            };
+            let settings = *mpc.settings();
+            if tr.tick.is_multiple_of(settings.ratio as u64) {
+                let dt = settings.ratio as f64 * self.gains.period;
+                let refs = &mut tr.horizon_refs[i];
+                for (k, r) in refs.iter_mut().enumerate() {
+                    let p = tr.reference.at(t_now + (k + 1) as f64 * dt);
+                    *r = tr.origin[i] + p[i] - self.position_ref[i];
+                }
+                let s = &states[i];
+                let z0 = [
+                    s[0] - self.position_ref[i],
+                    s[1],
+                    s[2],
+                    s[3],
+                    self.feedback[i].previous(),
+                ];
+                let (u0, kind) = mpc.solve(&z0, refs, tr.force_failure);
+                tr.raw[i] = u0;
+                tr.last[i] = Some(MpcStep {
+                    time_us,
+                    z0,
+                    u0,
+                    kind,
+                });
+            }
+            out[i] = tr.filters[i].update(tr.raw[i]);
+        }
+        tr.tick += 1;
+        out
+    }
+
     fn telemetry(&self, frame: &SensorFrame, planar: [f64; 2], yaw: f64, dt: f64) -> Telemetry {
         Telemetry {
             time_us: frame.time_us,
@@ -567,6 +707,16 @@ impl Core {
                 self.balance[0].status().error,
                 self.balance[1].status().error,
             ],
+            mpc_raw: self.tracking.raw,
+            reference: if self.mode == Mode::Track {
+                let p = self.tracking.reference.at(frame.time_us as f64 * 1e-6);
+                [
+                    self.tracking.origin[0] + p[0],
+                    self.tracking.origin[1] + p[1],
+                ]
+            } else {
+                self.position_ref
+            },
             inner_integral: [
                 self.balance[0].status().integral,
                 self.balance[1].status().integral,

@@ -13,6 +13,7 @@ pub mod identify;
 pub mod lqr;
 pub mod mode;
 pub mod model;
+pub mod mpc;
 pub mod params;
 pub mod report;
 pub mod runtime;

@@ -11,7 +11,7 @@ use autopilot::identify::experiment::Experiment;
 use autopilot::identify::{IdentifySettings, identify_plane};
 use autopilot::report::{LqrReport, Report};
 use autopilot::runtime::{RunConfig, Scheduled, Speed, install_model, run};
-use autopilot::sitl::{ARM_AT, Scenario, SitlOptions, run_sitl};
+use autopilot::sitl::{ARM_AT, Scenario, SitlOptions, TrackSpec, run_sitl};
 use autopilot::{Command, Core, Mode, ModelSource, Params, design::params_model};
 use clap::{Parser, Subcommand, ValueEnum};
 use hal::{MavlinkBoard, Plane};
@@ -62,6 +62,13 @@ enum Cmd {
         /// Write IDENTIFY's recording to this file (for `ballbot identify`).
         #[arg(long)]
         experiment: Option<PathBuf>,
+        /// Balance, identify, LQR, then TRACK: smooth-step:AXIS:METRES, square:SIDE_M:SPEED_M_S,
+        /// circle:RADIUS_M:PERIOD_S, figure-eight:SIZE_M:PERIOD_S or hold.
+        #[arg(long, conflicts_with_all = ["balance", "identify"])]
+        track: Option<TrackSpec>,
+        /// Write every QP the MPC solved to this JSON file (for bench/mpc_osqp.py).
+        #[arg(long)]
+        export_qps: Option<PathBuf>,
         /// Vehicle seconds to run.
         #[arg(long)]
         duration: Option<f64>,
@@ -161,6 +168,8 @@ fn main() -> Result<()> {
             balance,
             identify,
             experiment,
+            track,
+            export_qps,
             duration,
             seed,
             speed,
@@ -176,14 +185,12 @@ fn main() -> Result<()> {
                 (false, None, Some(IdentifyPlanes::X)) => Scenario::Identify([true, false]),
                 (false, None, Some(IdentifyPlanes::Y)) => Scenario::Identify([false, true]),
                 (false, None, Some(IdentifyPlanes::Both)) => Scenario::Identify([true, true]),
-                (false, None, None) => Scenario::Pipeline,
+                (false, None, None) => match track {
+                    Some(spec) => Scenario::Track(spec),
+                    None => Scenario::Pipeline,
+                },
             };
-            if scenario == Scenario::Pipeline {
-                eprintln!(
-                    "note: this build runs the pipeline's balance, identification and LQR stages; \
-                     MPC tracking (TRACK) is not built yet, so the run ends holding in LQR"
-                );
-            }
+
             let initial_tilt_deg = initial_tilt.map(|v| [v[0], v.get(1).copied().unwrap_or(0.0)]);
             let options = SitlOptions {
                 scenario,
@@ -194,6 +201,7 @@ fn main() -> Result<()> {
                 params,
                 initial_tilt_deg,
                 experiment,
+                export_qps,
             };
             let report_data = run_sitl(&options)?;
             write_report(&report_data, report.as_ref())?;
@@ -246,6 +254,7 @@ fn main() -> Result<()> {
                 settle: 2.0,
                 give_up_after: None,
                 identify: Default::default(),
+                export_qps: None,
             };
             let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
             let mut report_data = Report::from_summary(&summary, 0, "run", &address.to_string());

@@ -61,8 +61,10 @@ pub enum Command {
     SetMode(Mode),
     /// Set a parameter.
     SetParam(P, f64),
-    /// Set the position reference of a plane, m (LQR and TRACK hold it).
+    /// Set the position reference of a plane, m (LQR holds it).
     SetPositionRef(Plane, f64),
+    /// Set TRACK's reference path (relative to where TRACK started).
+    SetReference(crate::mpc::reference::Reference),
 }
 
 /// Kinds of failsafe.

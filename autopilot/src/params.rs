@@ -125,6 +125,17 @@ declare_params! {
     MDL_Y_P6 = "MDL_Y_P6", "rad/s^2/(steps/s)", [-1.0e6, 1.0e6], 0.0, "y plane model p6.";
     MDL_Y_P7 = "MDL_Y_P7", "m/s/rad", [-1.0e6, 1.0e6], 0.0, "y plane model p7.";
     MDL_Y_P8 = "MDL_Y_P8", "1/s", [-1.0e6, 1.0e6], 0.0, "y plane model p8.";
+    // TRACK: the dual-mode MPC on the LQR loop.
+    MPC_N = "MPC_N", "steps", [5.0, 200.0], 40.0, "MPC horizon (40 steps of 0.1 s: 4 s).";
+    MPC_DT = "MPC_DT", "s", [0.01, 1.0], 0.1, "MPC period (a whole number of control ticks).";
+    MPC_Q_Y = "MPC_Q_Y", "1/m^2", [0.0, 1.0e12], 1.0e7, "MPC weight on the position error (the paper's 1e3 per cm^2).";
+    MPC_R = "MPC_R", "(steps/s)^-2", [1.0e-9, 1.0e9], 0.3, "MPC weight on its input.";
+    MPC_TILT_MAX = "MPC_TILT_MAX", "deg", [0.1, 20.0], 3.0, "MPC bound on |tilt| (softened).";
+    MPC_SPEED_MAX = "MPC_SPEED_MAX", "m/s", [0.01, 2.0], 0.15, "MPC bound on |ball speed| (softened).";
+    MPC_RATE_MAX = "MPC_RATE_MAX", "deg/s", [1.0, 500.0], 25.0, "MPC bound on |tilt rate| (softened).";
+    MPC_U_MAX = "MPC_U_MAX", "steps/s", [1.0, 1.0e5], 1000.0, "MPC bound on |u_mpc|.";
+    MPC_SOFT = "MPC_SOFT", "1", [1.0, 1.0e12], 1.0e8, "Penalty on violating a softened MPC bound.";
+    MPC_LPF_HZ = "MPC_LPF_HZ", "Hz", [0.05, 50.0], 1.0, "Butterworth cutoff on the MPC input.";
     // Arming and failsafes.
     ARM_TILT_DEG = "ARM_TILT_DEG", "deg", [0.5, 20.0], 5.0, "Arming needs both tilts below this.";
     FS_TILT_DEG = "FS_TILT_DEG", "deg", [1.0, 45.0], 20.0, "Tilt past this: motors off, mode FALLEN (latched until disarm).";

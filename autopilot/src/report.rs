@@ -137,9 +137,9 @@ pub struct Report {
     pub identification: Vec<serde_json::Value>,
     /// LQR designs per plane.
     pub lqr: BTreeMap<String, LqrReport>,
-    /// Tracking results (none yet in this build).
+    /// Tracking results.
     pub tracking: Vec<serde_json::Value>,
-    /// MPC statistics (none yet in this build).
+    /// MPC statistics.
     pub mpc: Option<serde_json::Value>,
     /// Tick timing.
     pub tick: TickReport,
@@ -238,6 +238,23 @@ impl Report {
                 lqr.model_source,
                 lqr.K.iter().map(|k| format!("{k:.4}")).collect::<Vec<_>>(),
                 lqr.max_abs_eig
+            ));
+        }
+        for t in &self.tracking {
+            out.push_str(&format!(
+                "  tracking {} {}: settle {} s, overshoot {} %, max tilt {} deg, rms error {} m\n",
+                t["kind"].as_str().unwrap_or("?"),
+                t["axis"].as_str().unwrap_or(""),
+                fmt_num(&t["settle_s"]),
+                fmt_num(&t["overshoot_percent"]),
+                fmt_num(&t["max_abs_tilt_deg"]),
+                fmt_num(&t["rms_error_m"]),
+            ));
+        }
+        if let Some(m) = &self.mpc {
+            out.push_str(&format!(
+                "  mpc: {} solves, {} constrained, {} failed; tick with solve median {} us, p99 {} us\n",
+                m["solves"], m["constrained"], m["failures"], fmt_num(&m["solve_us_p50"]), fmt_num(&m["solve_us_p99"])
             ));
         }
         out.push_str(&format!(

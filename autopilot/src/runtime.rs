@@ -67,6 +67,8 @@ pub struct RunConfig {
     pub give_up_after: Option<Duration>,
     /// What to do with IDENTIFY runs.
     pub identify: IdentifyConfig,
+    /// Write every QP the MPC solved here (JSON), for `bench/mpc_osqp.py`.
+    pub export_qps: Option<std::path::PathBuf>,
 }
 
 /// What happens when IDENTIFY finishes a recording.
@@ -133,6 +135,47 @@ pub struct RunSummary {
     pub frame_timeouts: u64,
     /// Identifications done during the run.
     pub identifications: Vec<IdentifyOutcome>,
+    /// How TRACK followed its reference (the last TRACK period).
+    pub tracking: Option<crate::mpc::metrics::TrackingReport>,
+    /// MPC solves, failures and constrained solves.
+    pub mpc_counts: MpcCounts,
+    /// Durations of the ticks that ran an MPC solve.
+    pub mpc_ticks: TickTimes,
+}
+
+/// MPC solve counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MpcCounts {
+    /// Solves.
+    pub solves: u64,
+    /// Failed solves (LQR alone until the next one).
+    pub failures: u64,
+    /// Solves that needed the constrained QP.
+    pub constrained: u64,
+}
+
+/// Designs the LQR and the MPC of a plane on a model and installs them.
+///
+/// # Errors
+/// The LQR's error; an MPC that cannot be built is logged and left out (TRACK then refuses).
+pub fn design_plane(
+    core: &mut Core,
+    plane: Plane,
+    model: &PlanarModel,
+    source: ModelSource,
+) -> Result<(), crate::lqr::LqrError> {
+    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
+    let design = design_lqr(model, source, core.params(), ts)?;
+    core.set_lqr(plane, Some(design));
+    let settings = crate::mpc::MpcSettings::new(core.params());
+    match crate::mpc::DualModeMpc::new(&design, settings, ts) {
+        Ok(mpc) => core.set_mpc(plane, Some(mpc)),
+        Err(e) => {
+            tracing::error!(plane = plane.name(), error = %e, "cannot build the MPC");
+            core.set_mpc(plane, None);
+        }
+    }
+    Ok(())
 }
 
 fn start_recording(core: &Core) -> Experiment {
@@ -197,7 +240,6 @@ fn spawn_identification(
 
 /// Installs the accepted models; returns whether any was.
 fn adopt(core: &mut Core, outcomes: &[IdentifyOutcome]) -> bool {
-    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
     let mut any = false;
     for outcome in outcomes {
         match &outcome.result {
@@ -207,15 +249,14 @@ fn adopt(core: &mut Core, outcomes: &[IdentifyOutcome]) -> bool {
                 } else {
                     Plane::Y
                 };
-                match design_lqr(
+                match design_plane(
+                    core,
+                    plane,
                     &PlanarModel::new(id.p),
                     ModelSource::Identified,
-                    core.params(),
-                    ts,
                 ) {
-                    Ok(design) => {
+                    Ok(()) => {
                         tracing::info!(plane = %outcome.plane, p = ?id.p, "model accepted");
-                        core.set_lqr(plane, Some(design));
                         any = true;
                     }
                     Err(e) => {
@@ -260,6 +301,13 @@ pub fn run(
     let mut worker: Option<Worker> = None;
     let mut identifications = Vec::new();
     let mut queued: Vec<Command> = Vec::with_capacity(8);
+    let mut track_samples: Vec<crate::mpc::metrics::TrackSample> = Vec::new();
+    let mut tracking = None;
+    let mut mpc_counts = MpcCounts::default();
+    let mut mpc_ticks = TickTimes::new(1000.0);
+    let mut exported: Vec<crate::mpc::ExportedQp> = Vec::new();
+    let mut structures: Vec<crate::mpc::QpStructure> = Vec::new();
+    let tick_period = 1.0 / core.params().get(crate::P::LOOP_HZ);
     loop {
         let frame = match board.read_frame() {
             Ok(frame) => frame,
@@ -313,7 +361,49 @@ pub fn run(
         }
         let began = Instant::now();
         let out = core.tick(&frame, &pending);
-        tick.record(began.elapsed().as_secs_f64() * 1e6);
+        let tick_us = began.elapsed().as_secs_f64() * 1e6;
+        tick.record(tick_us);
+        if core.mode() == Mode::Track {
+            let mut solved = false;
+            for plane in Plane::BOTH {
+                if let Some(step) = core.last_mpc(plane)
+                    && step.time_us == frame.time_us
+                {
+                    solved = true;
+                    mpc_counts.solves += 1;
+                    match step.kind {
+                        crate::mpc::SolveKind::Failed => mpc_counts.failures += 1,
+                        crate::mpc::SolveKind::Constrained => mpc_counts.constrained += 1,
+                        crate::mpc::SolveKind::Unconstrained => {}
+                    }
+                    if config.export_qps.is_some()
+                        && let Some(mpc) = core.mpc(plane)
+                    {
+                        if !structures.iter().any(|s| s.plane == plane.name()) {
+                            structures.push(mpc.structure(plane.name()));
+                        }
+                        exported.push(mpc.export(plane.name(), t, &step.z0, step.u0, step.kind));
+                    }
+                }
+            }
+            if solved {
+                mpc_ticks.record(tick_us);
+            }
+            let s = &out.telemetry.states;
+            track_samples.push(crate::mpc::metrics::TrackSample {
+                t,
+                position: [s[0][0], s[1][0]],
+                tilt_deg: s[0][1].abs().max(s[1][1].abs()).to_degrees(),
+                speed: s[0][2].hypot(s[1][2]),
+            });
+        } else if !track_samples.is_empty() {
+            tracking = Some(crate::mpc::metrics::measure(
+                &core.reference(),
+                core.track_origin(),
+                &track_samples,
+            ));
+            track_samples.clear();
+        }
         board.write_command(&out.motor)?;
         hash.add(&out.motor);
         if out.telemetry.recording {
@@ -331,6 +421,10 @@ pub fn run(
                 }
                 Event::ModeChanged { from, to } => {
                     tracing::info!(t, from = from.name(), to = to.name(), "mode");
+                    if *to == Mode::Track && config.duration.is_finite() {
+                        let left = ((config.duration - t) / tick_period).ceil().max(0.0) as usize;
+                        track_samples.reserve(left + 1);
+                    }
                     if *to == Mode::Balance && *from == Mode::Idle {
                         armed_at = Some(t);
                     }
@@ -395,6 +489,19 @@ pub fn run(
             }
         }
     }
+    if !track_samples.is_empty() {
+        tracking = Some(crate::mpc::metrics::measure(
+            &core.reference(),
+            core.track_origin(),
+            &track_samples,
+        ));
+    }
+    if let Some(path) = &config.export_qps {
+        let json = serde_json::json!({ "structure": structures, "qps": exported });
+        if let Err(e) = std::fs::write(path, json.to_string()) {
+            tracing::error!(path = %path.display(), error = %e, "cannot write the exported QPs");
+        }
+    }
     let fallen = board.plant().is_some_and(|p| p.fallen()) || core.mode() == Mode::Fallen;
     Ok(RunSummary {
         sim_seconds,
@@ -409,16 +516,18 @@ pub fn run(
         refusals,
         frame_timeouts,
         identifications,
+        tracking,
+        mpc_counts,
+        mpc_ticks,
     })
 }
 
 /// Redesigns the installed LQRs after their weights changed.
 pub fn redesign(core: &mut Core) {
-    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
     for plane in Plane::BOTH {
         if let Some(old) = core.lqr(plane).copied() {
-            match design_lqr(&old.model, old.source, core.params(), ts) {
-                Ok(design) => core.set_lqr(plane, Some(design)),
+            match design_plane(core, plane, &old.model, old.source) {
+                Ok(()) => {}
                 Err(e) => {
                     tracing::error!(plane = plane.name(), error = %e, "LQR redesign failed; keeping the old gain");
                 }
@@ -436,10 +545,8 @@ pub fn install_model(
     models: [crate::PlanarModel; 2],
     source: ModelSource,
 ) -> Result<(), crate::lqr::LqrError> {
-    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
     for plane in Plane::BOTH {
-        let design = design_lqr(&models[plane.index()], source, core.params(), ts)?;
-        core.set_lqr(plane, Some(design));
+        design_plane(core, plane, &models[plane.index()], source)?;
     }
     Ok(())
 }

@@ -7,6 +7,7 @@ use hal::{Plane, Plant, PlantParams, SimBoard};
 
 use crate::design::{ModelSource, params_model};
 use crate::model::PlanarModel;
+use crate::mpc::reference::Reference;
 use crate::report::{LqrReport, Report, TruthPlane};
 use crate::runtime::{
     IdentifyConfig, IdentifyOutcome, RunConfig, Scheduled, Speed, install_model, run,
@@ -28,8 +29,120 @@ pub fn identification_entries(outcomes: &[IdentifyOutcome]) -> Vec<serde_json::V
         .collect()
 }
 
+/// What TRACK follows in a SITL run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrackSpec {
+    /// The paper's smooth step along an axis, m (3 s transition).
+    SmoothStep(Plane, f64),
+    /// A square of side m at speed m/s.
+    Square(f64, f64),
+    /// A circle of radius m, one turn in s.
+    Circle(f64, f64),
+    /// A figure-eight of half-width m, one figure in s.
+    FigureEight(f64, f64),
+    /// Hold position for a minute.
+    Hold,
+}
+
+impl std::str::FromStr for TrackSpec {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let parts: Vec<&str> = text.split(':').collect();
+        let number = |s: &str, what: &str| -> Result<f64, String> {
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| format!("`{text}`: {what} must be a number above zero, not `{s}`"))
+        };
+        match parts.as_slice() {
+            ["hold"] => Ok(TrackSpec::Hold),
+            ["smooth-step", axis, metres] => {
+                let axis: Plane = axis.parse().map_err(|e| format!("`{text}`: {e}"))?;
+                let d: f64 = metres
+                    .parse()
+                    .map_err(|_| format!("`{text}`: the distance must be a number"))?;
+                if d == 0.0 || !d.is_finite() || d.abs() > 5.0 {
+                    return Err(format!(
+                        "`{text}`: the distance must be between -5 and 5 m and not zero"
+                    ));
+                }
+                Ok(TrackSpec::SmoothStep(axis, d))
+            }
+            ["square", side, speed] => Ok(TrackSpec::Square(
+                number(side, "the side")?,
+                number(speed, "the speed")?,
+            )),
+            ["circle", r, period] => Ok(TrackSpec::Circle(
+                number(r, "the radius")?,
+                number(period, "the period")?,
+            )),
+            ["figure-eight", size, period] => Ok(TrackSpec::FigureEight(
+                number(size, "the size")?,
+                number(period, "the period")?,
+            )),
+            _ => Err(format!(
+                "`{text}` is not a track: use smooth-step:AXIS:METRES, square:SIDE_M:SPEED_M_S, \
+                 circle:RADIUS_M:PERIOD_S, figure-eight:SIZE_M:PERIOD_S or hold"
+            )),
+        }
+    }
+}
+
+impl TrackSpec {
+    fn planes(self) -> [bool; 2] {
+        match self {
+            TrackSpec::SmoothStep(Plane::X, _) => [true, false],
+            TrackSpec::SmoothStep(Plane::Y, _) => [false, true],
+            _ => [true, true],
+        }
+    }
+
+    /// The reference, starting at `start` s.
+    pub fn reference(self, start: f64) -> Reference {
+        let from = [0.0; 2];
+        match self {
+            TrackSpec::SmoothStep(axis, distance) => Reference::SmoothStep {
+                axis,
+                from,
+                distance,
+                start,
+                duration: 3.0,
+            },
+            TrackSpec::Square(side, speed) => Reference::Square {
+                from,
+                side,
+                speed,
+                dwell: 2.0,
+                start,
+            },
+            TrackSpec::Circle(radius, period) => Reference::Circle {
+                from,
+                radius,
+                period,
+                start,
+            },
+            TrackSpec::FigureEight(size, period) => Reference::FigureEight {
+                from,
+                size,
+                period,
+                start,
+            },
+            TrackSpec::Hold => Reference::Hold { at: from },
+        }
+    }
+
+    /// How long TRACK runs: the path and 20 s to settle (a minute for hold).
+    fn seconds(self) -> f64 {
+        match self {
+            TrackSpec::Hold => 60.0,
+            _ => 1.0 + (self.reference(0.0).end()) + 20.0,
+        }
+    }
+}
+
 /// What a SITL run does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Scenario {
     /// Nothing: wait for commands.
     Idle,
@@ -39,7 +152,9 @@ pub enum Scenario {
     BalanceLqr,
     /// Balance, excite the planes (x, y), identify, switch to LQR if accepted, hold 30 s.
     Identify([bool; 2]),
-    /// The paper's pipeline, as far as this build has it.
+    /// Balance, identify the planes the path needs, LQR, then TRACK the path.
+    Track(TrackSpec),
+    /// The paper's pipeline: balance, identify y, LQR, TRACK a 20 cm smooth step in y, hold.
     Pipeline,
 }
 
@@ -53,6 +168,7 @@ impl Scenario {
             Scenario::Identify([true, true]) => "identify-both",
             Scenario::Identify([true, false]) => "identify-x",
             Scenario::Identify(_) => "identify-y",
+            Scenario::Track(_) => "track",
             Scenario::Pipeline => "paper-pipeline",
         }
     }
@@ -64,7 +180,9 @@ impl Scenario {
             + HOLD_AFTER;
         match self {
             Scenario::Idle | Scenario::BalancePid | Scenario::BalanceLqr => 60.0,
-            Scenario::Identify(_) | Scenario::Pipeline => identify,
+            Scenario::Identify(_) => identify,
+            Scenario::Track(spec) => track_start(params) + spec.seconds(),
+            Scenario::Pipeline => track_start(params) + PIPELINE_STEP.seconds(),
         }
     }
 }
@@ -88,6 +206,8 @@ pub struct SitlOptions {
     pub initial_tilt_deg: Option<[f64; 2]>,
     /// Write IDENTIFY's recording here (for `ballbot identify`).
     pub experiment: Option<PathBuf>,
+    /// Write the QPs the MPC solved here.
+    pub export_qps: Option<PathBuf>,
 }
 
 impl Default for SitlOptions {
@@ -101,6 +221,7 @@ impl Default for SitlOptions {
             params: None,
             initial_tilt_deg: None,
             experiment: None,
+            export_qps: None,
         }
     }
 }
@@ -129,6 +250,31 @@ pub const ARM_AT: f64 = 0.2;
 pub const IDENTIFY_AT: f64 = 2.0;
 /// How long they hold after the identification, s.
 pub const HOLD_AFTER: f64 = 30.0;
+
+/// The pipeline's step: 20 cm in y, as the paper.
+pub const PIPELINE_STEP: TrackSpec = TrackSpec::SmoothStep(Plane::Y, 0.2);
+
+/// When the track scenarios enter TRACK: 2 s of LQR after the identification, s.
+fn track_start(params: &Params) -> f64 {
+    IDENTIFY_AT
+        + params.get(P::ID_LEAD_S)
+        + params.get(P::ID_PERIODS).round() * crate::identify::multisine::PERIOD
+        + 2.0
+}
+
+/// Identify the planes a path needs, then TRACK it (its transition 1 s after TRACK starts).
+fn track_schedule(schedule: &mut Vec<Scheduled>, spec: TrackSpec, params: &Params) {
+    identify_schedule(schedule, spec.planes());
+    let t = track_start(params);
+    schedule.push(Scheduled {
+        t,
+        command: Command::SetMode(Mode::Track),
+    });
+    schedule.push(Scheduled {
+        t,
+        command: Command::SetReference(spec.reference(t + 1.0)),
+    });
+}
 
 /// Arm, then excite `planes` (x, y) from BALANCE.
 fn identify_schedule(schedule: &mut Vec<Scheduled>, planes: [bool; 2]) {
@@ -201,7 +347,8 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
             });
         }
         Scenario::Identify(planes) => identify_schedule(&mut schedule, planes),
-        Scenario::Pipeline => identify_schedule(&mut schedule, [false, true]),
+        Scenario::Track(spec) => track_schedule(&mut schedule, spec, core.params()),
+        Scenario::Pipeline => track_schedule(&mut schedule, PIPELINE_STEP, core.params()),
     }
     let config = RunConfig {
         duration,
@@ -216,6 +363,7 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
             experiment_path: options.experiment.clone(),
             wait: options.speed == Speed::Max,
         },
+        export_qps: options.export_qps.clone(),
     };
     let mut board = SimBoard::new(plant);
     let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
@@ -235,6 +383,21 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
         ("y".to_string(), truth_plane),
     ]));
     report.identification = identification_entries(&summary.identifications);
+    if let Some(tracking) = &summary.tracking {
+        report
+            .tracking
+            .push(serde_json::to_value(tracking).expect("a tracking report serializes"));
+    }
+    if summary.mpc_counts.solves > 0 {
+        report.mpc = Some(serde_json::json!({
+            "solves": summary.mpc_counts.solves,
+            "failures": summary.mpc_counts.failures,
+            "constrained": summary.mpc_counts.constrained,
+            "solve_us_p50": summary.mpc_ticks.quantile(0.5),
+            "solve_us_p99": summary.mpc_ticks.quantile(0.99),
+            "timing": "wall time of the control ticks that ran an MPC solve (one or two planes)",
+        }));
+    }
     for plane in Plane::BOTH {
         if let Some(design) = core.lqr(plane) {
             report

@@ -64,6 +64,7 @@ pub fn hold_in(mode: Mode, duration: f64) -> RunConfig {
         settle: 2.0,
         give_up_after: Some(Duration::from_secs(2)),
         identify: Default::default(),
+        export_qps: None,
     }
 }
 

@@ -179,6 +179,7 @@ fn motors_stop_within_50_ms_when_sensor_frames_stop() {
             settle: 2.0,
             give_up_after: Some(Duration::from_millis(500)),
             identify: Default::default(),
+            export_qps: None,
         };
         let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
         (summary, board)

@@ -45,6 +45,7 @@ fn record(seed: u64, plant: PlantParams) -> (Experiment, [f64; 8]) {
             experiment_path: Some(path.clone()),
             wait: true,
         },
+        export_qps: None,
     };
     let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
     assert!(!summary.fallen, "the robot fell during IDENTIFY");

@@ -40,6 +40,11 @@ impl StateFeedback {
         self.previous = u;
     }
 
+    /// The previous command (the delay state).
+    pub fn previous(&self) -> f64 {
+        self.previous
+    }
+
     /// For logging.
     pub fn status(&self) -> StateFeedbackStatus {
         self.status

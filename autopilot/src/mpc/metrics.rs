@@ -1,0 +1,174 @@
+//! How well TRACK followed its reference: settling, overshoot, tilt and error of a step;
+//! cross-track error along a closed path; drift while holding.
+
+use serde::Serialize;
+
+use super::reference::Reference;
+
+/// One TRACK sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackSample {
+    /// Vehicle time, s.
+    pub t: f64,
+    /// Position (x, y), m.
+    pub position: [f64; 2],
+    /// |tilt| of either plane, deg.
+    pub tilt_deg: f64,
+    /// Ball speed (magnitude over both planes), m/s.
+    pub speed: f64,
+}
+
+/// The report's `tracking` entry.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct TrackingReport {
+    /// smooth-step, square, circle, figure-eight or hold.
+    pub kind: String,
+    /// The moving axis (steps).
+    pub axis: Option<String>,
+    /// Step distance or square side, m.
+    pub distance_m: f64,
+    /// From the start of the transition until within 1 cm for good, s (steps).
+    pub settle_s: Option<f64>,
+    /// Past the target, percent of the distance (steps).
+    pub overshoot_percent: Option<f64>,
+    /// Largest |tilt| while tracking, deg.
+    pub max_abs_tilt_deg: f64,
+    /// Largest ball speed while tracking, m/s.
+    pub max_speed_mps: f64,
+    /// RMS of the distance to the reference position (steps, hold) or to the path (closed
+    /// paths, over one lap), m.
+    pub rms_error_m: f64,
+    /// Largest such distance, m.
+    pub max_error_m: f64,
+}
+
+fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let s = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p[0] - a[0] - s * dx).powi(2) + (p[1] - a[1] - s * dy).powi(2)).sqrt()
+}
+
+/// Measures a TRACK run against its reference; `origin` is where TRACK started.
+pub fn measure(reference: &Reference, origin: [f64; 2], samples: &[TrackSample]) -> TrackingReport {
+    let max_abs_tilt_deg = samples.iter().map(|s| s.tilt_deg).fold(0.0, f64::max);
+    let max_speed_mps = samples.iter().map(|s| s.speed).fold(0.0, f64::max);
+    let rel = |s: &TrackSample| [s.position[0] - origin[0], s.position[1] - origin[1]];
+    let rms = |e: &[f64]| (e.iter().map(|v| v * v).sum::<f64>() / e.len().max(1) as f64).sqrt();
+    let max = |e: &[f64]| e.iter().copied().fold(0.0, f64::max);
+    match *reference {
+        Reference::SmoothStep {
+            axis,
+            from,
+            distance,
+            start,
+            ..
+        } => {
+            let i = axis.index();
+            let target = from[i] + distance;
+            let errors: Vec<f64> = samples
+                .iter()
+                .map(|s| {
+                    let r = reference.at(s.t);
+                    let p = rel(s);
+                    ((p[0] - r[0]).powi(2) + (p[1] - r[1]).powi(2)).sqrt()
+                })
+                .collect();
+            let last_out = samples
+                .iter()
+                .filter(|s| s.t >= start && (rel(s)[i] - target).abs() >= 0.01)
+                .map(|s| s.t)
+                .fold(f64::NAN, f64::max);
+            let settled = samples
+                .last()
+                .is_some_and(|s| (rel(s)[i] - target).abs() < 0.01);
+            let settle_s = settled.then(|| {
+                if last_out.is_nan() {
+                    0.0
+                } else {
+                    last_out - start
+                }
+            });
+            let peak = samples
+                .iter()
+                .map(|s| (rel(s)[i] - from[i]) / distance)
+                .fold(f64::NEG_INFINITY, f64::max);
+            TrackingReport {
+                kind: "smooth-step".into(),
+                axis: Some(axis.name().into()),
+                distance_m: distance,
+                settle_s,
+                overshoot_percent: Some((100.0 * (peak - 1.0)).max(0.0)),
+                max_abs_tilt_deg,
+                max_speed_mps,
+                rms_error_m: rms(&errors),
+                max_error_m: max(&errors),
+            }
+        }
+        Reference::Hold { at } => {
+            let errors: Vec<f64> = samples
+                .iter()
+                .map(|s| {
+                    let p = rel(s);
+                    ((p[0] - at[0]).powi(2) + (p[1] - at[1]).powi(2)).sqrt()
+                })
+                .collect();
+            TrackingReport {
+                kind: "hold".into(),
+                axis: None,
+                distance_m: 0.0,
+                settle_s: None,
+                overshoot_percent: None,
+                max_abs_tilt_deg,
+                max_speed_mps,
+                rms_error_m: rms(&errors),
+                max_error_m: max(&errors),
+            }
+        }
+        Reference::Square { start, side, .. }
+        | Reference::Circle {
+            start,
+            radius: side,
+            ..
+        }
+        | Reference::FigureEight {
+            start, size: side, ..
+        } => {
+            // Cross-track: distance to the path, sampled finely over one lap.
+            let end = reference.end();
+            let path: Vec<[f64; 2]> = (0..=2000)
+                .map(|k| reference.at(start + (end - start) * k as f64 / 2000.0))
+                .collect();
+            let errors: Vec<f64> = samples
+                .iter()
+                .filter(|s| s.t >= start && s.t <= end)
+                .map(|s| {
+                    let p = rel(s);
+                    path.windows(2)
+                        .map(|w| distance_to_segment(p, w[0], w[1]))
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect();
+            let kind = match reference {
+                Reference::Square { .. } => "square",
+                Reference::Circle { .. } => "circle",
+                _ => "figure-eight",
+            };
+            TrackingReport {
+                kind: kind.into(),
+                axis: None,
+                distance_m: side,
+                settle_s: None,
+                overshoot_percent: None,
+                max_abs_tilt_deg,
+                max_speed_mps,
+                rms_error_m: rms(&errors),
+                max_error_m: max(&errors),
+            }
+        }
+    }
+}

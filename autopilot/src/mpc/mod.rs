@@ -1,0 +1,425 @@
+//! TRACK: the paper's dual-mode MPC. The predictor is the LQR closed loop (the model with its
+//! one sample of input delay and `u = -K z + u_mpc`) lifted to the MPC period; the MPC input
+//! is held over that period, passes a 2nd-order Butterworth low-pass at the control rate, and
+//! is added to the LQR's command.
+//!
+//! The QP is condensed over the horizon (`U` only) and built once per design. Each solve first
+//! takes the unconstrained optimum (a precomputed Cholesky factor): when it meets every bound it
+//! is the QP's optimum. Otherwise clarabel solves the QP with the state bounds softened (one
+//! slack per bound and step, heavily penalised) so a noisy state never makes it infeasible; its
+//! data are updated in place (`update_q`, `update_b`).
+
+pub mod metrics;
+pub mod reference;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use serde::Serialize;
+
+use crate::design::LqrDesign;
+use crate::params::{P, Params};
+
+/// The MPC's settings (from the `MPC_*` parameters).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcSettings {
+    /// Horizon, MPC steps.
+    pub horizon: usize,
+    /// Control ticks per MPC step.
+    pub ratio: usize,
+    /// Weight on the position error, 1/m^2 (the paper's 1e3 per cm^2).
+    pub q_position: f64,
+    /// Weight on the MPC input.
+    pub r: f64,
+    /// Bounds: |tilt| rad, |pos'| m/s, |tilt'| rad/s.
+    pub state_bounds: [f64; 3],
+    /// |u_mpc|, steps/s.
+    pub u_max: f64,
+    /// Penalty on the softened state bounds.
+    pub softness: f64,
+}
+
+impl MpcSettings {
+    /// From the parameters.
+    pub fn new(p: &Params) -> Self {
+        let tick = 1.0 / p.get(P::LOOP_HZ);
+        Self {
+            horizon: p.get(P::MPC_N).round() as usize,
+            ratio: ((p.get(P::MPC_DT) / tick).round() as usize).max(1),
+            q_position: p.get(P::MPC_Q_Y),
+            r: p.get(P::MPC_R),
+            state_bounds: [
+                p.get(P::MPC_TILT_MAX).to_radians(),
+                p.get(P::MPC_SPEED_MAX),
+                p.get(P::MPC_RATE_MAX).to_radians(),
+            ],
+            u_max: p.get(P::MPC_U_MAX),
+            softness: p.get(P::MPC_SOFT),
+        }
+    }
+}
+
+/// How a solve went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum SolveKind {
+    /// The unconstrained optimum met every bound.
+    Unconstrained,
+    /// clarabel solved the constrained QP.
+    Constrained,
+    /// No solution: the MPC input is zero (LQR alone) until the next solve.
+    Failed,
+}
+
+/// One exported QP: minimise `U' H U / 2 + f' U` subject to `lo <= G U <= hi` (the softened
+/// state bounds as hard ones) and `|U| <= u_max`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExportedQp {
+    /// Plane.
+    pub plane: String,
+    /// Vehicle time, s.
+    pub t: f64,
+    /// The linear term.
+    pub f: Vec<f64>,
+    /// The state-bound rows' offsets `Gamma z0` (per bound and step).
+    pub offset: Vec<f64>,
+    /// Our first input.
+    pub u0: f64,
+    /// How we solved it.
+    pub kind: SolveKind,
+}
+
+/// The structure every exported QP of a plane shares.
+#[derive(Debug, Clone, Serialize)]
+pub struct QpStructure {
+    /// Plane.
+    pub plane: String,
+    /// Hessian, row-major N x N.
+    pub h: Vec<Vec<f64>>,
+    /// State-bound rows (3N x N): tilt, pos', tilt' per step.
+    pub g: Vec<Vec<f64>>,
+    /// Their bounds (3N).
+    pub bound: Vec<f64>,
+    /// |U| bound.
+    pub u_max: f64,
+}
+
+/// The MPC of one plane.
+pub struct DualModeMpc {
+    settings: MpcSettings,
+    /// Lifted closed-loop predictor.
+    a_m: SMatrix<f64, 5, 5>,
+    b_m: SVector<f64, 5>,
+    /// Predicted position: `Gamma_p z0 + Theta_p U`.
+    gamma: [DMatrix<f64>; 4],
+    theta: [DMatrix<f64>; 4],
+    hessian: DMatrix<f64>,
+    cholesky: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    solver: DefaultSolver<f64>,
+    // Buffers, reused every solve.
+    f: DVector<f64>,
+    u: DVector<f64>,
+    predicted: DVector<f64>,
+    q_buf: Vec<f64>,
+    b_buf: Vec<f64>,
+    error: DVector<f64>,
+}
+
+impl std::fmt::Debug for DualModeMpc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DualModeMpc")
+            .field("settings", &self.settings)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Why no MPC could be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MpcError {
+    /// The Hessian is not positive definite.
+    #[error("the MPC Hessian is not positive definite")]
+    Hessian,
+    /// clarabel refused the problem.
+    #[error("clarabel refused the MPC problem: {0}")]
+    Solver(String),
+}
+
+impl DualModeMpc {
+    /// Builds the MPC on an LQR design, at control period `ts`.
+    ///
+    /// # Errors
+    /// [`MpcError`] when the QP cannot be set up.
+    pub fn new(design: &LqrDesign, settings: MpcSettings, ts: f64) -> Result<Self, MpcError> {
+        let d = design.model.discretize(ts).with_input_delay();
+        let k = SVector::<f64, 5>::from_column_slice(&design.k);
+        let phi = d.a - d.b * k.transpose();
+        let mut a_m = SMatrix::<f64, 5, 5>::identity();
+        let mut b_m = SVector::<f64, 5>::zeros();
+        for _ in 0..settings.ratio {
+            b_m += a_m * d.b;
+            a_m = phi * a_m;
+        }
+        let n = settings.horizon;
+        // Z_k = A^k z0 + sum_{j<k} A^(k-1-j) B U_j, k = 1..N; rows per state.
+        let mut powers = Vec::with_capacity(n + 1);
+        powers.push(SMatrix::<f64, 5, 5>::identity());
+        for i in 0..n {
+            powers.push(a_m * powers[i]);
+        }
+        let mut gamma: [DMatrix<f64>; 4] = std::array::from_fn(|_| DMatrix::zeros(n, 5));
+        let mut theta: [DMatrix<f64>; 4] = std::array::from_fn(|_| DMatrix::zeros(n, n));
+        for step in 1..=n {
+            for s in 0..4 {
+                for c in 0..5 {
+                    gamma[s][(step - 1, c)] = powers[step][(s, c)];
+                }
+                for j in 0..step {
+                    theta[s][(step - 1, j)] = (powers[step - 1 - j] * b_m)[s];
+                }
+            }
+        }
+        let hessian = (theta[0].transpose() * &theta[0]) * settings.q_position
+            + DMatrix::<f64>::identity(n, n) * settings.r;
+        let cholesky = hessian.clone().cholesky().ok_or(MpcError::Hessian)?;
+        let solver = Self::build_solver(&hessian, &theta, &settings)?;
+        Ok(Self {
+            settings,
+            a_m,
+            b_m,
+            gamma,
+            theta,
+            hessian,
+            cholesky,
+            solver,
+            f: DVector::zeros(n),
+            u: DVector::zeros(n),
+            predicted: DVector::zeros(n),
+            q_buf: vec![0.0; 4 * n],
+            b_buf: Self::initial_b(&settings),
+            error: DVector::zeros(n),
+        })
+    }
+
+    fn build_solver(
+        hessian: &DMatrix<f64>,
+        theta: &[DMatrix<f64>; 4],
+        s: &MpcSettings,
+    ) -> Result<DefaultSolver<f64>, MpcError> {
+        let n = s.horizon;
+        let vars = 4 * n; // U, then 3N slacks
+        // P: upper triangle of blockdiag(H, softness I).
+        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        for j in 0..n {
+            for i in 0..=j {
+                pi.push(i);
+                pj.push(j);
+                pv.push(hessian[(i, j)]);
+            }
+        }
+        for k in n..vars {
+            pi.push(k);
+            pj.push(k);
+            pv.push(s.softness);
+        }
+        let p = CscMatrix::new_from_triplets(vars, vars, pi, pj, pv);
+        // Rows: for each bounded state b and step: +G U - s <= bound - off, -G U - s <= bound + off;
+        // then -s <= 0; then U <= u_max, -U <= u_max.
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+        let mut row = 0;
+        for b in 0..3 {
+            for step in 0..n {
+                let slack = n + b * n + step;
+                for sign in [1.0, -1.0] {
+                    for j in 0..n {
+                        let v = theta[b + 1][(step, j)];
+                        if v != 0.0 {
+                            ai.push(row);
+                            aj.push(j);
+                            av.push(sign * v);
+                        }
+                    }
+                    ai.push(row);
+                    aj.push(slack);
+                    av.push(-1.0);
+                    row += 1;
+                }
+            }
+        }
+        for k in n..vars {
+            ai.push(row);
+            aj.push(k);
+            av.push(-1.0);
+            row += 1;
+        }
+        for sign in [1.0, -1.0] {
+            for j in 0..n {
+                ai.push(row);
+                aj.push(j);
+                av.push(sign);
+                row += 1;
+            }
+        }
+        let a = CscMatrix::new_from_triplets(row, vars, ai, aj, av);
+        let q = vec![0.0; vars];
+        let b = Self::initial_b(s);
+        let cones = [SupportedConeT::NonnegativeConeT(row)];
+        let settings = DefaultSettings {
+            verbose: false,
+            presolve_enable: false,
+            max_iter: 50,
+            ..DefaultSettings::default()
+        };
+        DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
+            .map_err(|e| MpcError::Solver(e.to_string()))
+    }
+
+    /// The constraint vector with the state-bound rows still to fill: slack rows 0, input rows
+    /// `u_max`.
+    fn initial_b(s: &MpcSettings) -> Vec<f64> {
+        let n = s.horizon;
+        let mut b = vec![0.0; 11 * n];
+        for v in &mut b[9 * n..] {
+            *v = s.u_max;
+        }
+        b
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &MpcSettings {
+        &self.settings
+    }
+
+    /// One solve: the first MPC input for state `z0 = [pos, tilt, pos', tilt', u_prev]` and the
+    /// position reference over the horizon (`reference[k]` for step `k + 1`). With `force_fail`
+    /// the solve is treated as failed (tests).
+    pub fn solve(
+        &mut self,
+        z0: &[f64; 5],
+        reference: &[f64],
+        force_fail: bool,
+    ) -> (f64, SolveKind) {
+        let s = self.settings;
+        let n = s.horizon;
+        let z = SVector::<f64, 5>::from_column_slice(z0);
+        // f = q Theta_p' (Gamma_p z0 - r).
+        self.gamma[0].mul_to(&z, &mut self.error);
+        for k in 0..n {
+            self.error[k] -= reference[k];
+        }
+        self.theta[0].tr_mul_to(&self.error, &mut self.f);
+        self.f *= s.q_position;
+        if force_fail || !self.f.iter().all(|v| v.is_finite()) {
+            return (0.0, SolveKind::Failed);
+        }
+        // Unconstrained optimum.
+        self.u.copy_from(&self.f);
+        self.u.neg_mut();
+        self.cholesky.solve_mut(&mut self.u);
+        if self.meets_bounds(&z) {
+            return (self.u[0], SolveKind::Unconstrained);
+        }
+        // Constrained, softened.
+        for k in 0..n {
+            self.q_buf[k] = self.f[k];
+        }
+        for v in &mut self.q_buf[n..] {
+            *v = s.softness;
+        }
+        let mut row = 0;
+        for b in 0..3 {
+            self.gamma[b + 1].mul_to(&z, &mut self.predicted);
+            for step in 0..n {
+                let off = self.predicted[step];
+                self.b_buf[row] = s.state_bounds[b] - off;
+                self.b_buf[row + 1] = s.state_bounds[b] + off;
+                row += 2;
+            }
+        }
+        let updated =
+            self.solver.update_q(&self.q_buf).is_ok() && self.solver.update_b(&self.b_buf).is_ok();
+        if !updated {
+            return (0.0, SolveKind::Failed);
+        }
+        self.solver.solve();
+        match self.solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let u0 = self.solver.solution.x[0];
+                if u0.is_finite() {
+                    (u0.clamp(-s.u_max, s.u_max), SolveKind::Constrained)
+                } else {
+                    (0.0, SolveKind::Failed)
+                }
+            }
+            _ => (0.0, SolveKind::Failed),
+        }
+    }
+
+    fn meets_bounds(&mut self, z: &SVector<f64, 5>) -> bool {
+        let s = self.settings;
+        if self.u.iter().any(|u| !u.is_finite() || u.abs() > s.u_max) {
+            return false;
+        }
+        for b in 0..3 {
+            self.gamma[b + 1].mul_to(z, &mut self.predicted);
+            let theta = &self.theta[b + 1];
+            for step in 0..s.horizon {
+                let value = self.predicted[step] + (theta.row(step) * &self.u)[0];
+                if value.abs() > s.state_bounds[b] {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// The QP of the last call's inputs, for export (allocates; not for the control tick).
+    pub fn export(
+        &self,
+        plane: &str,
+        t: f64,
+        z0: &[f64; 5],
+        u0: f64,
+        kind: SolveKind,
+    ) -> ExportedQp {
+        let z = SVector::<f64, 5>::from_column_slice(z0);
+        let mut offset = Vec::with_capacity(3 * self.settings.horizon);
+        for b in 0..3 {
+            offset.extend((&self.gamma[b + 1] * z).iter().copied());
+        }
+        ExportedQp {
+            plane: plane.to_string(),
+            t,
+            f: self.f.iter().copied().collect(),
+            offset,
+            u0,
+            kind,
+        }
+    }
+
+    /// The structure the exported QPs share.
+    pub fn structure(&self, plane: &str) -> QpStructure {
+        let n = self.settings.horizon;
+        let rows = |m: &DMatrix<f64>| {
+            (0..m.nrows())
+                .map(|i| m.row(i).iter().copied().collect())
+                .collect::<Vec<Vec<f64>>>()
+        };
+        let mut g = Vec::new();
+        let mut bound = Vec::new();
+        for b in 0..3 {
+            g.extend(rows(&self.theta[b + 1]));
+            bound.extend(std::iter::repeat_n(self.settings.state_bounds[b], n));
+        }
+        QpStructure {
+            plane: plane.to_string(),
+            h: rows(&self.hessian),
+            g,
+            bound,
+            u_max: self.settings.u_max,
+        }
+    }
+
+    /// The lifted predictor `(A_M, B_M)`.
+    pub fn predictor(&self) -> (&SMatrix<f64, 5, 5>, &SVector<f64, 5>) {
+        (&self.a_m, &self.b_m)
+    }
+}

@@ -1,0 +1,174 @@
+//! TRACK: the dual-mode MPC on the LQR loop, against the simulated plant, with the model the
+//! pipeline identified (the track scenarios identify first) or the plant's own linearization.
+
+use autopilot::mpc::metrics::TrackingReport;
+use autopilot::mpc::reference::Reference;
+use autopilot::runtime::{RunConfig, Scheduled, run};
+use autopilot::sitl::{Scenario, SitlOptions, TrackSpec, run_sitl};
+use autopilot::{Command, Mode};
+use hal::{Board, MotorCommand, Plane, SensorFrame, SimBoard};
+
+fn track(spec: TrackSpec, seed: u64) -> (TrackingReport, autopilot::report::Report) {
+    let options = SitlOptions {
+        scenario: Scenario::Track(spec),
+        seed,
+        ..SitlOptions::default()
+    };
+    let report = run_sitl(&options).unwrap();
+    assert!(!report.fallen, "fell");
+    assert_eq!(report.final_mode, "TRACK");
+    assert!(
+        report.identification.iter().all(|i| i["accepted"] == true),
+        "{:?}",
+        report.identification
+    );
+    let tracking: TrackingReport = serde_json::from_value(report.tracking[0].clone()).unwrap();
+    (tracking, report)
+}
+
+#[test]
+fn a_20_cm_smooth_step_settles_within_1_cm_in_5_s() {
+    let (t, report) = track(TrackSpec::SmoothStep(Plane::Y, 0.2), 1);
+    let settle = t.settle_s.expect("settled");
+    assert!(settle <= 5.0, "settled after {settle} s");
+    assert!(
+        t.overshoot_percent.unwrap() <= 10.0,
+        "overshoot {:?}",
+        t.overshoot_percent
+    );
+    assert!(t.max_abs_tilt_deg <= 3.0, "tilt {}", t.max_abs_tilt_deg);
+    assert!(
+        t.max_speed_mps <= 0.15 + 0.03,
+        "speed {} (noise included)",
+        t.max_speed_mps
+    );
+    let mpc = report.mpc.unwrap();
+    assert_eq!(mpc["failures"], 0);
+}
+
+#[test]
+fn holding_position_for_60_s_drifts_under_1_cm_rms() {
+    let (t, _) = track(TrackSpec::Hold, 2);
+    assert!(t.rms_error_m < 0.01, "rms {}", t.rms_error_m);
+}
+
+#[test]
+fn a_1_m_square_at_10_cm_s_keeps_the_cross_track_error_under_3_cm_rms() {
+    let (t, _) = track(TrackSpec::Square(1.0, 0.1), 3);
+    assert!(t.rms_error_m < 0.03, "rms cross-track {}", t.rms_error_m);
+}
+
+fn truth_track(
+    reference: Reference,
+    seconds: f64,
+    fail: bool,
+) -> (autopilot::runtime::RunSummary, Vec<MotorCommand>) {
+    struct Recording {
+        inner: SimBoard,
+        commands: Vec<MotorCommand>,
+    }
+    impl Board for Recording {
+        fn read_frame(&mut self) -> Result<SensorFrame, hal::BoardError> {
+            self.inner.read_frame()
+        }
+        fn write_command(&mut self, c: &MotorCommand) -> Result<(), hal::BoardError> {
+            self.commands.push(*c);
+            self.inner.write_command(c)
+        }
+        fn plant(&self) -> Option<&hal::Plant> {
+            self.inner.plant()
+        }
+    }
+    let plant = tests::plant_at([0.0, 0.0], 5);
+    let mut core = tests::lqr_core(tests::truth_model(&plant));
+    core.force_mpc_failure(fail);
+    let mut board = Recording {
+        inner: SimBoard::new(plant),
+        commands: Vec::new(),
+    };
+    let config = RunConfig {
+        schedule: vec![
+            Scheduled {
+                t: 0.2,
+                command: Command::Arm,
+            },
+            Scheduled {
+                t: 0.25,
+                command: Command::SetMode(Mode::Lqr),
+            },
+            Scheduled {
+                t: 2.0,
+                command: Command::SetMode(Mode::Track),
+            },
+            Scheduled {
+                t: 2.0,
+                command: Command::SetReference(reference),
+            },
+        ],
+        ..tests::hold_in(Mode::Balance, seconds)
+    };
+    let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
+    (summary, board.commands)
+}
+
+#[test]
+fn a_failing_solver_falls_back_to_the_lqr_without_a_bad_command() {
+    let step = Reference::SmoothStep {
+        axis: Plane::X,
+        from: [0.0; 2],
+        distance: 0.2,
+        start: 3.0,
+        duration: 3.0,
+    };
+    let (summary, commands) = truth_track(step, 20.0, true);
+    assert!(!summary.fallen);
+    assert!(summary.mpc_counts.solves > 100);
+    assert_eq!(summary.mpc_counts.failures, summary.mpc_counts.solves);
+    assert!(
+        commands
+            .iter()
+            .all(|c| c.step_rate.iter().all(|r| r.is_finite()))
+    );
+    // LQR alone holds where TRACK started: the step is not followed.
+    let t = summary.tracking.unwrap();
+    assert!(t.settle_s.is_none());
+}
+
+#[test]
+fn a_step_that_needs_the_bounds_is_solved_by_the_constrained_qp() {
+    // 1 m in 1 s asks for far more than 15 cm/s: the bounds shape the motion.
+    let step = Reference::SmoothStep {
+        axis: Plane::Y,
+        from: [0.0; 2],
+        distance: 1.0,
+        start: 3.0,
+        duration: 1.0,
+    };
+    let (summary, _) = truth_track(step, 30.0, false);
+    assert!(!summary.fallen);
+    assert!(
+        summary.mpc_counts.constrained > 0,
+        "{:?}",
+        summary.mpc_counts
+    );
+    assert_eq!(summary.mpc_counts.failures, 0);
+    let t = summary.tracking.unwrap();
+    assert!(t.settle_s.is_some(), "reaches the target: {t:?}");
+    assert!(t.max_abs_tilt_deg < 5.0, "tilt {}", t.max_abs_tilt_deg);
+}
+
+#[test]
+fn bad_track_specs_are_refused_with_the_forms_that_work() {
+    for (text, needle) in [
+        ("smooth-step:z:0.2", "plane"),
+        ("square:1:-0.1", "speed"),
+        ("zigzag", "is not a track"),
+    ] {
+        let err = text.parse::<TrackSpec>().unwrap_err();
+        assert!(err.contains(needle), "{text}: {err}");
+    }
+    assert_eq!(
+        "smooth-step:y:0.2".parse::<TrackSpec>().unwrap(),
+        TrackSpec::SmoothStep(Plane::Y, 0.2)
+    );
+}
