@@ -188,7 +188,7 @@ mod tests {
         };
         let c = r.at(10.5);
         assert!((c[0] - 1.0).abs() < 1e-9 && c[1].abs() < 1e-9, "{c:?}");
-        let c = r.at(22.0 + 5.0);
+        let c = r.at(21.5);
         assert!(
             (c[0] - 1.0).abs() < 1e-9 && (c[1] - 1.0).abs() < 1e-9,
             "{c:?}"
