@@ -15,5 +15,5 @@ if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
-cargo build --quiet -p hal --bin ballbot-hal-sim
+cargo build --quiet --profile test -p hal --bin ballbot-hal-sim
 BALLBOT_BIN_DIR="$PWD/target/debug" .venv/bin/python -m pytest -q tests/python

@@ -128,6 +128,7 @@ declare_params! {
     // TRACK: the dual-mode MPC on the LQR loop.
     MPC_N = "MPC_N", "steps", [5.0, 200.0], 40.0, "MPC horizon (40 steps of 0.1 s: 4 s).";
     MPC_DT = "MPC_DT", "s", [0.01, 1.0], 0.1, "MPC period (a whole number of control ticks).";
+    MPC_NC = "MPC_NC", "steps", [1.0, 200.0], 10.0, "Steps of the horizon on which the state bounds hold.";
     MPC_Q_Y = "MPC_Q_Y", "1/m^2", [0.0, 1.0e12], 1.0e7, "MPC weight on the position error (the paper's 1e3 per cm^2).";
     MPC_R = "MPC_R", "(steps/s)^-2", [1.0e-9, 1.0e9], 0.3, "MPC weight on its input.";
     MPC_TILT_MAX = "MPC_TILT_MAX", "deg", [0.1, 20.0], 3.0, "MPC bound on |tilt| (softened).";

@@ -25,6 +25,8 @@ use crate::params::{P, Params};
 pub struct MpcSettings {
     /// Horizon, MPC steps.
     pub horizon: usize,
+    /// Steps of the horizon on which the state bounds hold (the constraint horizon).
+    pub bounded: usize,
     /// Control ticks per MPC step.
     pub ratio: usize,
     /// Weight on the position error, 1/m^2 (the paper's 1e3 per cm^2).
@@ -45,6 +47,7 @@ impl MpcSettings {
         let tick = 1.0 / p.get(P::LOOP_HZ);
         Self {
             horizon: p.get(P::MPC_N).round() as usize,
+            bounded: (p.get(P::MPC_NC).round() as usize).min(p.get(P::MPC_N).round() as usize),
             ratio: ((p.get(P::MPC_DT) / tick).round() as usize).max(1),
             q_position: p.get(P::MPC_Q_Y),
             r: p.get(P::MPC_R),
@@ -101,6 +104,8 @@ pub struct QpStructure {
     pub bound: Vec<f64>,
     /// |U| bound.
     pub u_max: f64,
+    /// Penalty per unit of bound violation (linear and quadratic), as in our QP.
+    pub softness: f64,
 }
 
 /// The MPC of one plane.
@@ -180,7 +185,7 @@ impl DualModeMpc {
         let hessian = (theta[0].transpose() * &theta[0]) * settings.q_position
             + DMatrix::<f64>::identity(n, n) * settings.r;
         let cholesky = hessian.clone().cholesky().ok_or(MpcError::Hessian)?;
-        let solver = Self::build_solver(&hessian, &theta, &settings)?;
+        let solver = Self::build_solver(&a_m, &b_m, &settings)?;
         Ok(Self {
             settings,
             a_m,
@@ -193,78 +198,94 @@ impl DualModeMpc {
             f: DVector::zeros(n),
             u: DVector::zeros(n),
             predicted: DVector::zeros(n),
-            q_buf: vec![0.0; 4 * n],
+            q_buf: vec![0.0; 6 * n + 3 * settings.bounded],
             b_buf: Self::initial_b(&settings),
             error: DVector::zeros(n),
         })
     }
 
+    /// The constrained QP in its sparse form (states as variables, so the KKT system is banded):
+    /// variables `[U (N), z_1..z_N (5N), s (3N)]`; equalities `z_1 - B u_0 = A z0`,
+    /// `z_(k+1) - A z_k - B u_k = 0`; inequalities `+-z_k[b] - s <= bound`, `-s <= 0`,
+    /// `|u| <= u_max`. Its optimum is the condensed QP's.
     fn build_solver(
-        hessian: &DMatrix<f64>,
-        theta: &[DMatrix<f64>; 4],
+        a_m: &SMatrix<f64, 5, 5>,
+        b_m: &SVector<f64, 5>,
         s: &MpcSettings,
     ) -> Result<DefaultSolver<f64>, MpcError> {
         let n = s.horizon;
-        let vars = 4 * n; // U, then 3N slacks
-        // P: upper triangle of blockdiag(H, softness I).
+        let nc = s.bounded;
+        let (u0, z0, s0) = (0, n, 6 * n);
+        let vars = 6 * n + 3 * nc;
         let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-        for j in 0..n {
-            for i in 0..=j {
-                pi.push(i);
-                pj.push(j);
-                pv.push(hessian[(i, j)]);
-            }
+        let mut diag = |i: usize, v: f64| {
+            pi.push(i);
+            pj.push(i);
+            pv.push(v);
+        };
+        for k in 0..n {
+            diag(u0 + k, s.r);
+            diag(z0 + 5 * k, s.q_position);
         }
-        for k in n..vars {
-            pi.push(k);
-            pj.push(k);
-            pv.push(s.softness);
+        for j in s0..vars {
+            diag(j, s.softness);
         }
         let p = CscMatrix::new_from_triplets(vars, vars, pi, pj, pv);
-        // Rows: for each bounded state b and step: +G U - s <= bound - off, -G U - s <= bound + off;
-        // then -s <= 0; then U <= u_max, -U <= u_max.
         let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-        let mut row = 0;
-        for b in 0..3 {
-            for step in 0..n {
-                let slack = n + b * n + step;
-                for sign in [1.0, -1.0] {
-                    for j in 0..n {
-                        let v = theta[b + 1][(step, j)];
-                        if v != 0.0 {
-                            ai.push(row);
-                            aj.push(j);
-                            av.push(sign * v);
-                        }
+        let mut put = |i: usize, j: usize, v: f64| {
+            if v != 0.0 {
+                ai.push(i);
+                aj.push(j);
+                av.push(v);
+            }
+        };
+        // Dynamics, 5N equality rows.
+        for k in 0..n {
+            for r in 0..5 {
+                let row = 5 * k + r;
+                put(row, z0 + 5 * k + r, 1.0);
+                put(row, u0 + k, -b_m[r]);
+                if k > 0 {
+                    for c in 0..5 {
+                        put(row, z0 + 5 * (k - 1) + c, -a_m[(r, c)]);
                     }
-                    ai.push(row);
-                    aj.push(slack);
-                    av.push(-1.0);
+                }
+            }
+        }
+        let mut row = 5 * n;
+        for b in 0..3 {
+            for k in 0..nc {
+                for sign in [1.0, -1.0] {
+                    put(row, z0 + 5 * k + b + 1, sign);
+                    put(row, s0 + b * nc + k, -1.0);
                     row += 1;
                 }
             }
         }
-        for k in n..vars {
-            ai.push(row);
-            aj.push(k);
-            av.push(-1.0);
+        for j in s0..vars {
+            put(row, j, -1.0);
             row += 1;
         }
         for sign in [1.0, -1.0] {
-            for j in 0..n {
-                ai.push(row);
-                aj.push(j);
-                av.push(sign);
+            for k in 0..n {
+                put(row, u0 + k, sign);
                 row += 1;
             }
         }
         let a = CscMatrix::new_from_triplets(row, vars, ai, aj, av);
         let q = vec![0.0; vars];
         let b = Self::initial_b(s);
-        let cones = [SupportedConeT::NonnegativeConeT(row)];
+        let cones = [
+            SupportedConeT::ZeroConeT(5 * n),
+            SupportedConeT::NonnegativeConeT(row - 5 * n),
+        ];
         let settings = DefaultSettings {
             verbose: false,
             presolve_enable: false,
+            iterative_refinement_enable: false,
+            tol_gap_abs: 1e-6,
+            tol_gap_rel: 1e-6,
+            tol_feas: 1e-7,
             max_iter: 50,
             ..DefaultSettings::default()
         };
@@ -272,12 +293,17 @@ impl DualModeMpc {
             .map_err(|e| MpcError::Solver(e.to_string()))
     }
 
-    /// The constraint vector with the state-bound rows still to fill: slack rows 0, input rows
-    /// `u_max`.
+    /// The constraint vector of the sparse QP with the dynamics rows still to fill (`A z0`):
+    /// state bounds, slack rows 0, input rows `u_max`.
     fn initial_b(s: &MpcSettings) -> Vec<f64> {
-        let n = s.horizon;
-        let mut b = vec![0.0; 11 * n];
-        for v in &mut b[9 * n..] {
+        let (n, nc) = (s.horizon, s.bounded);
+        let mut b = vec![0.0; 5 * n + 9 * nc + 2 * n];
+        for bound in 0..3 {
+            for v in &mut b[5 * n + 2 * nc * bound..5 * n + 2 * nc * (bound + 1)] {
+                *v = s.state_bounds[bound];
+            }
+        }
+        for v in &mut b[5 * n + 9 * nc..] {
             *v = s.u_max;
         }
         b
@@ -317,23 +343,16 @@ impl DualModeMpc {
         if self.meets_bounds(&z) {
             return (self.u[0], SolveKind::Unconstrained);
         }
-        // Constrained, softened.
+        // Constrained, softened, in the sparse form: q on the positions and the slacks, b on
+        // the first dynamics rows.
         for k in 0..n {
-            self.q_buf[k] = self.f[k];
+            self.q_buf[n + 5 * k] = -s.q_position * reference[k];
         }
-        for v in &mut self.q_buf[n..] {
+        for v in &mut self.q_buf[6 * n..] {
             *v = s.softness;
         }
-        let mut row = 0;
-        for b in 0..3 {
-            self.gamma[b + 1].mul_to(&z, &mut self.predicted);
-            for step in 0..n {
-                let off = self.predicted[step];
-                self.b_buf[row] = s.state_bounds[b] - off;
-                self.b_buf[row + 1] = s.state_bounds[b] + off;
-                row += 2;
-            }
-        }
+        let first = self.a_m * z;
+        self.b_buf[..5].copy_from_slice(first.as_slice());
         let updated =
             self.solver.update_q(&self.q_buf).is_ok() && self.solver.update_b(&self.b_buf).is_ok();
         if !updated {
@@ -361,7 +380,7 @@ impl DualModeMpc {
         for b in 0..3 {
             self.gamma[b + 1].mul_to(z, &mut self.predicted);
             let theta = &self.theta[b + 1];
-            for step in 0..s.horizon {
+            for step in 0..s.bounded {
                 let value = self.predicted[step] + (theta.row(step) * &self.u)[0];
                 if value.abs() > s.state_bounds[b] {
                     return false;
@@ -381,9 +400,10 @@ impl DualModeMpc {
         kind: SolveKind,
     ) -> ExportedQp {
         let z = SVector::<f64, 5>::from_column_slice(z0);
-        let mut offset = Vec::with_capacity(3 * self.settings.horizon);
+        let nc = self.settings.bounded;
+        let mut offset = Vec::with_capacity(3 * nc);
         for b in 0..3 {
-            offset.extend((&self.gamma[b + 1] * z).iter().copied());
+            offset.extend((&self.gamma[b + 1] * z).iter().copied().take(nc));
         }
         ExportedQp {
             plane: plane.to_string(),
@@ -397,7 +417,6 @@ impl DualModeMpc {
 
     /// The structure the exported QPs share.
     pub fn structure(&self, plane: &str) -> QpStructure {
-        let n = self.settings.horizon;
         let rows = |m: &DMatrix<f64>| {
             (0..m.nrows())
                 .map(|i| m.row(i).iter().copied().collect())
@@ -405,9 +424,10 @@ impl DualModeMpc {
         };
         let mut g = Vec::new();
         let mut bound = Vec::new();
+        let nc = self.settings.bounded;
         for b in 0..3 {
-            g.extend(rows(&self.theta[b + 1]));
-            bound.extend(std::iter::repeat_n(self.settings.state_bounds[b], n));
+            g.extend(rows(&self.theta[b + 1]).into_iter().take(nc));
+            bound.extend(std::iter::repeat_n(self.settings.state_bounds[b], nc));
         }
         QpStructure {
             plane: plane.to_string(),
@@ -415,6 +435,7 @@ impl DualModeMpc {
             g,
             bound,
             u_max: self.settings.u_max,
+            softness: self.settings.softness,
         }
     }
 

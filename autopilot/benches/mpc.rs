@@ -1,0 +1,34 @@
+//! One MPC solve (horizon 40, the paper's weights and bounds) on the default plant's LQR loop:
+//! an unconstrained one (a 20 cm step ahead) and one whose bounds are active (1 m ahead, moving).
+
+use autopilot::mpc::{DualModeMpc, MpcSettings, SolveKind};
+use autopilot::{ModelSource, Params, PlanarModel, design_lqr};
+use criterion::{Criterion, criterion_group, criterion_main};
+use hal::{Plant, PlantParams};
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    let lin = Plant::new(PlantParams::default(), 0).linearize();
+    let model = PlanarModel::from_ab(&lin.a, &lin.b);
+    let params = Params::default();
+    let design = design_lqr(&model, ModelSource::Truth, &params, 0.005).unwrap();
+    let mut mpc = DualModeMpc::new(&design, MpcSettings::new(&params), 0.005).unwrap();
+    let step: Vec<f64> = (1..=40).map(|k| (0.2 * k as f64 / 30.0).min(0.2)).collect();
+    let far = vec![1.0; 40];
+    let z_rest = [0.0; 5];
+    let z_moving = [0.0, 0.03, 0.12, 0.2, 300.0];
+    assert_eq!(mpc.solve(&z_rest, &step, false).1, SolveKind::Unconstrained);
+    assert_eq!(mpc.solve(&z_moving, &far, false).1, SolveKind::Constrained);
+    c.bench_function("mpc_unconstrained", |b| {
+        b.iter(|| black_box(mpc.solve(black_box(&z_rest), &step, false)))
+    });
+    let mut group = c.benchmark_group("mpc");
+    group.sample_size(20);
+    group.bench_function("constrained", |b| {
+        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &far, false)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
