@@ -195,3 +195,49 @@ fn identify_repeats_the_identification_offline_from_the_experiment_file() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("not an IDENTIFY recording"));
 }
+
+/// The report with its wall-clock fields taken out.
+fn without_wall_clock(mut r: serde_json::Value) -> serde_json::Value {
+    for field in ["wall_seconds", "realtime_factor", "tick", "mpc"] {
+        r.as_object_mut().unwrap().remove(field);
+    }
+    for id in r["identification"].as_array_mut().unwrap() {
+        id.as_object_mut().unwrap().remove("seconds");
+    }
+    r
+}
+
+#[test]
+fn the_main_job_runs_the_pipeline_and_is_reproducible() {
+    let run = |name: &str| {
+        let path = temp(name);
+        let out = ballbot(&[
+            "sitl",
+            "--seed",
+            "3",
+            "--speed",
+            "max",
+            "--report",
+            path.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        report(&path)
+    };
+    let a = run("main-a.json");
+    let b = run("main-b.json");
+    assert_eq!(
+        without_wall_clock(a.clone()),
+        without_wall_clock(b),
+        "two runs differ beyond wall-clock fields"
+    );
+    assert_eq!(a["final_mode"], "TRACK");
+    assert_eq!(a["identification"][0]["accepted"], true);
+    let step = &a["tracking"][0];
+    assert_eq!(step["kind"], "smooth-step");
+    assert!(step["settle_s"].as_f64().unwrap() <= 5.0, "{step}");
+    assert_eq!(a["mpc"]["failures"], 0);
+}

@@ -223,12 +223,14 @@ impl DualModeMpc {
             pj.push(i);
             pv.push(v);
         };
+        // The objective divided by the position weight: the same optimum, better scaled.
+        let w = 1.0 / s.q_position;
         for k in 0..n {
-            diag(u0 + k, s.r);
-            diag(z0 + 5 * k, s.q_position);
+            diag(u0 + k, s.r * w);
+            diag(z0 + 5 * k, 1.0);
         }
         for j in s0..vars {
-            diag(j, s.softness);
+            diag(j, s.softness * w);
         }
         let p = CscMatrix::new_from_triplets(vars, vars, pi, pj, pv);
         let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
@@ -280,7 +282,7 @@ impl DualModeMpc {
             SupportedConeT::NonnegativeConeT(row - 5 * n),
         ];
         let settings = DefaultSettings {
-            verbose: false,
+            verbose: std::env::var_os("BALLBOT_CLARABEL_VERBOSE").is_some(),
             presolve_enable: false,
             iterative_refinement_enable: false,
             tol_gap_abs: 1e-6,
@@ -346,10 +348,10 @@ impl DualModeMpc {
         // Constrained, softened, in the sparse form: q on the positions and the slacks, b on
         // the first dynamics rows.
         for k in 0..n {
-            self.q_buf[n + 5 * k] = -s.q_position * reference[k];
+            self.q_buf[n + 5 * k] = -reference[k];
         }
         for v in &mut self.q_buf[6 * n..] {
-            *v = s.softness;
+            *v = s.softness / s.q_position;
         }
         let first = self.a_m * z;
         self.b_buf[..5].copy_from_slice(first.as_slice());
