@@ -4,8 +4,9 @@
 
 use autopilot::identify::experiment::Experiment;
 use autopilot::identify::{IdentifySettings, identify_plane};
-use autopilot::runtime::{IdentifyConfig, RunConfig, Scheduled, Speed, run};
-use autopilot::{Command, Core, Mode, P, Params};
+use autopilot::runtime::run;
+use autopilot::sitl::record_identify_config;
+use autopilot::{Core, Params};
 use criterion::{Criterion, criterion_group, criterion_main};
 use hal::{Plant, PlantParams, SimBoard};
 
@@ -14,33 +15,7 @@ fn experiment() -> Experiment {
         .join("../target/identify-bench-experiment.json");
     let mut board = SimBoard::new(Plant::new(PlantParams::default(), 1));
     let mut core = Core::new(Params::default(), 45f64.to_radians());
-    let config = RunConfig {
-        duration: 207.5,
-        speed: Speed::Max,
-        schedule: vec![
-            Scheduled {
-                t: 0.2,
-                command: Command::SetParam(P::ID_PLANES, 2.0),
-            },
-            Scheduled {
-                t: 0.2,
-                command: Command::Arm,
-            },
-            Scheduled {
-                t: 2.0,
-                command: Command::SetMode(Mode::Identify),
-            },
-        ],
-        stop_on_fall: true,
-        settle: 2.0,
-        give_up_after: None,
-        identify: IdentifyConfig {
-            experiment_path: Some(path.clone()),
-            wait: true,
-            ..IdentifyConfig::default()
-        },
-        export_qps: None,
-    };
+    let config = record_identify_config([false, true], path.clone(), &Params::default());
     run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
     Experiment::load(&path).unwrap()
 }

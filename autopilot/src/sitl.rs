@@ -276,6 +276,35 @@ fn track_schedule(schedule: &mut Vec<Scheduled>, spec: TrackSpec, params: &Param
     });
 }
 
+/// A lockstep run that balances, excites `planes` (x, y), records the IDENTIFY run into
+/// `experiment` and stops: the data of an identification, for tests and benchmarks.
+pub fn record_identify_config(
+    planes: [bool; 2],
+    experiment: PathBuf,
+    params: &Params,
+) -> RunConfig {
+    let mut schedule = Vec::new();
+    identify_schedule(&mut schedule, planes);
+    RunConfig {
+        duration: IDENTIFY_AT
+            + params.get(P::ID_LEAD_S)
+            + params.get(P::ID_PERIODS).round() * crate::identify::multisine::PERIOD
+            + 0.5,
+        speed: Speed::Max,
+        schedule,
+        stop_on_fall: true,
+        settle: 2.0,
+        give_up_after: None,
+        identify: IdentifyConfig {
+            truth: None,
+            then: None,
+            experiment_path: Some(experiment),
+            wait: true,
+        },
+        export_qps: None,
+    }
+}
+
 /// Arm, then excite `planes` (x, y) from BALANCE.
 fn identify_schedule(schedule: &mut Vec<Scheduled>, planes: [bool; 2]) {
     let code = f64::from(u8::from(planes[0]) + 2 * u8::from(planes[1]));

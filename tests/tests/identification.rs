@@ -7,8 +7,9 @@ use std::path::PathBuf;
 use autopilot::identify::direct::direct_least_squares;
 use autopilot::identify::experiment::Experiment;
 use autopilot::identify::{Identification, IdentifyError, IdentifySettings, identify_plane};
-use autopilot::runtime::{IdentifyConfig, RunConfig, Scheduled, Speed, install_model, run};
-use autopilot::{Command, Mode, ModelSource, P, Params, PlanarModel};
+use autopilot::runtime::{install_model, run};
+use autopilot::sitl::record_identify_config;
+use autopilot::{Mode, ModelSource, Params, PlanarModel};
 use hal::{Board, LinearModel, Plane, Plant, PlantParams, SimBoard};
 
 /// Records an IDENTIFY run of the y plane; returns it with the plant's true `p1..p8`.
@@ -19,34 +20,7 @@ fn record(seed: u64, plant: PlantParams) -> (Experiment, [f64; 8]) {
     let mut core = tests::core();
     let path: PathBuf =
         std::env::temp_dir().join(format!("ballbot-id-{}-{seed}.json", std::process::id()));
-    let config = RunConfig {
-        duration: 2.0 + 5.0 + 200.0 + 0.5,
-        speed: Speed::Max,
-        schedule: vec![
-            Scheduled {
-                t: 0.2,
-                command: Command::SetParam(P::ID_PLANES, 2.0),
-            },
-            Scheduled {
-                t: 0.2,
-                command: Command::Arm,
-            },
-            Scheduled {
-                t: 2.0,
-                command: Command::SetMode(Mode::Identify),
-            },
-        ],
-        stop_on_fall: true,
-        settle: 2.0,
-        give_up_after: None,
-        identify: IdentifyConfig {
-            truth: None,
-            then: None,
-            experiment_path: Some(path.clone()),
-            wait: true,
-        },
-        export_qps: None,
-    };
+    let config = record_identify_config([false, true], path.clone(), &Params::default());
     let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
     assert!(!summary.fallen, "the robot fell during IDENTIFY");
     let experiment = Experiment::load(&path).unwrap();
