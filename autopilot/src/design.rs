@@ -1,7 +1,7 @@
 //! LQR designs from a model, done outside the control tick (it allocates and iterates).
 
 use crate::lqr::{LqrError, dlqr};
-use crate::model::{M4, PlanarModel, V4};
+use crate::model::{PlanarModel, V4};
 use crate::params::{P, Params};
 use nalgebra::SVector;
 
@@ -128,7 +128,25 @@ pub fn params_model(params: &Params, plane: hal::Plane) -> Option<PlanarModel> {
     model.is_usable().then_some(model)
 }
 
-/// A model's `A` (for reports).
-pub fn model_a(model: &PlanarModel) -> M4 {
-    model.a()
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hal::{Plant, PlantParams};
+
+    #[test]
+    fn the_riccati_residual_on_the_ballbot_model_is_below_1e_9() {
+        let lin = Plant::new(PlantParams::default(), 0).linearize();
+        let model = PlanarModel::from_ab(&lin.a, &lin.b);
+        let mut params = Params::default();
+        for delay in [0.0, 1.0] {
+            params.set(P::LQR_DELAY, delay).unwrap();
+            let d = design_lqr(&model, ModelSource::Truth, &params, 0.005).unwrap();
+            assert!(
+                d.residual < 1e-9,
+                "delay {delay}: residual {:e}",
+                d.residual
+            );
+            assert!(d.max_abs_eig < 1.0);
+        }
+    }
 }
