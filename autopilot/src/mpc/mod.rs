@@ -383,7 +383,7 @@ impl DualModeMpc {
             self.gamma[b + 1].mul_to(z, &mut self.predicted);
             let theta = &self.theta[b + 1];
             for step in 0..s.bounded {
-                let value = self.predicted[step] + (theta.row(step) * &self.u)[0];
+                let value = self.predicted[step] + theta.row(step).tr_dot(&self.u);
                 if value.abs() > s.state_bounds[b] {
                     return false;
                 }
