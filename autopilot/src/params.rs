@@ -140,7 +140,7 @@ declare_params! {
     // Arming and failsafes.
     ARM_TILT_DEG = "ARM_TILT_DEG", "deg", [0.5, 20.0], 5.0, "Arming needs both tilts below this.";
     FS_TILT_DEG = "FS_TILT_DEG", "deg", [1.0, 45.0], 20.0, "Tilt past this: motors off, mode FALLEN (latched until disarm).";
-    FS_HAL_TO_MS = "FS_HAL_TO_MS", "ms", [5.0, 2000.0], 20.0, "Sensor frames missing this long: motors stopped, disarmed.";
+    FS_HAL_TO_MS = "FS_HAL_TO_MS", "ms", [5.0, 2000.0], 50.0, "Sensor frames missing this long: motors stopped, disarmed (10 frames: a loaded companion computer stalls for tens of ms).";
     FS_NAN_TICKS = "FS_NAN_TICKS", "ticks", [1.0, 10000.0], 20.0, "Consecutive non-finite inputs before disarming.";
 }
 

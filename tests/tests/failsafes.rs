@@ -162,11 +162,16 @@ fn a_nan_in_a_sensor_frame_never_reaches_a_motor() {
     assert_eq!(summary.final_mode, Mode::Idle);
 }
 
+/// The frame timeout `ballbot run` uses: FS_HAL_TO_MS.
+fn hal_timeout() -> Duration {
+    Duration::from_secs_f64(autopilot::Params::default().get(autopilot::P::FS_HAL_TO_MS) / 1000.0)
+}
+
 #[test]
 fn motors_stop_within_50_ms_when_sensor_frames_stop() {
     let (mut board_end, autopilot_end) = pty_pair();
     let autopilot = std::thread::spawn(move || {
-        let mut board = MavlinkBoard::new(Box::new(autopilot_end), Duration::from_millis(20));
+        let mut board = MavlinkBoard::new(Box::new(autopilot_end), hal_timeout());
         let mut core = tests::core();
         let config = RunConfig {
             duration: 100.0,
@@ -217,7 +222,7 @@ fn motors_stop_within_50_ms_when_sensor_frames_stop() {
     let elapsed = silent_from.elapsed();
     assert!(!stop.enable && stop.step_rate == [0.0; 3], "{stop:?}");
     assert!(
-        elapsed < Duration::from_millis(20 + 50),
+        elapsed < hal_timeout() + Duration::from_millis(50),
         "stop after {elapsed:?}"
     );
     let (summary, _) = autopilot.join().unwrap();
