@@ -77,7 +77,7 @@ impl Gains {
             fs_tilt: p.get(P::FS_TILT_DEG).to_radians(),
             hal_timeout_us: (p.get(P::FS_HAL_TO_MS) * 1000.0) as u64,
             nan_ticks: p.get(P::FS_NAN_TICKS) as u32,
-            period: 1.0 / p.get(P::LOOP_HZ),
+            period: p.loop_period(),
             id_alpha: p.get(P::ID_ALPHA),
             id_planes: {
                 let planes = p.get(P::ID_PLANES).round() as u32;
@@ -463,10 +463,7 @@ impl Core {
                     return refuse(events, "value out of the parameter's range");
                 }
                 self.gains = Gains::new(&self.params);
-                if matches!(
-                    p,
-                    P::LQR_Q_Y | P::LQR_Q_TH | P::LQR_Q_YD | P::LQR_Q_THD | P::LQR_R | P::LQR_DELAY
-                ) {
+                if p.shapes_design() {
                     events.push(Event::RedesignNeeded);
                 }
             }

@@ -150,6 +150,12 @@ impl P {
         &SPECS[self as usize]
     }
 
+    /// Whether the LQR and MPC designs depend on it (changing it redesigns them).
+    pub fn shapes_design(self) -> bool {
+        let name = self.spec().name;
+        (name.starts_with("LQR_") || name.starts_with("MPC_")) && self != P::MPC_LPF_HZ
+    }
+
     /// The parameter of a name.
     pub fn from_name(name: &str) -> Option<P> {
         ALL.iter().copied().find(|p| p.spec().name == name)
@@ -174,6 +180,11 @@ impl Params {
     /// The value of a parameter.
     pub fn get(&self, p: P) -> f64 {
         self.values[p as usize]
+    }
+
+    /// The control period, s (one tick per sensor frame at LOOP_HZ).
+    pub fn loop_period(&self) -> f64 {
+        1.0 / self.get(P::LOOP_HZ)
     }
 
     /// Sets a parameter after checking its range.

@@ -164,7 +164,7 @@ pub fn design_plane(
     model: &PlanarModel,
     source: ModelSource,
 ) -> Result<(), crate::lqr::LqrError> {
-    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
+    let ts = core.params().loop_period();
     let design = design_lqr(model, source, core.params(), ts)?;
     core.set_lqr(plane, Some(design));
     let settings = crate::mpc::MpcSettings::new(core.params());
@@ -180,7 +180,7 @@ pub fn design_plane(
 
 fn start_recording(core: &Core) -> Experiment {
     let ex = core.excitation().expect("IDENTIFY has an excitation");
-    let ts = 1.0 / core.params().get(crate::P::LOOP_HZ);
+    let ts = core.params().loop_period();
     let capacity = (ex.length / ts).ceil() as usize + 1;
     let planes = Plane::BOTH
         .into_iter()
@@ -205,10 +205,12 @@ fn start_recording(core: &Core) -> Experiment {
     }
 }
 
-fn record(experiment: &mut Experiment, out: &TickOutput) {
+/// Appends one tick to the recording (its planes are the excited ones, x before y).
+fn record(experiment: &mut Experiment, excited: [bool; 2], out: &TickOutput) {
     let t = &out.telemetry;
-    for record in &mut experiment.planes {
-        let i = if record.plane == "x" { 0 } else { 1 };
+    let planes = Plane::BOTH.into_iter().filter(|p| excited[p.index()]);
+    for (plane, record) in planes.zip(&mut experiment.planes) {
+        let i = plane.index();
         record.d.push(t.excitation[i]);
         record.x.push(t.states[i]);
         record.u.push(t.planar[i]);
@@ -244,11 +246,7 @@ fn adopt(core: &mut Core, outcomes: &[IdentifyOutcome]) -> bool {
     for outcome in outcomes {
         match &outcome.result {
             Ok(id) if id.accepted => {
-                let plane = if outcome.plane == "x" {
-                    Plane::X
-                } else {
-                    Plane::Y
-                };
+                let plane: Plane = outcome.plane.parse().expect("identified planes are x or y");
                 match design_plane(
                     core,
                     plane,
@@ -307,7 +305,7 @@ pub fn run(
     let mut mpc_ticks = TickTimes::new(1000.0);
     let mut exported: Vec<crate::mpc::ExportedQp> = Vec::new();
     let mut structures: Vec<crate::mpc::QpStructure> = Vec::new();
-    let tick_period = 1.0 / core.params().get(crate::P::LOOP_HZ);
+    let tick_period = core.params().loop_period();
     loop {
         let frame = match board.read_frame() {
             Ok(frame) => frame,
@@ -407,7 +405,12 @@ pub fn run(
         board.write_command(&out.motor)?;
         hash.add(&out.motor);
         if out.telemetry.recording {
-            record(recording.get_or_insert_with(|| start_recording(core)), &out);
+            let excited = core.excitation().map_or([false; 2], |e| e.planes);
+            record(
+                recording.get_or_insert_with(|| start_recording(core)),
+                excited,
+                &out,
+            );
         }
         for event in out.events.iter() {
             match event {

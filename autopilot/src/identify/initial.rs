@@ -15,7 +15,7 @@ use nalgebra::{Complex, DMatrix, DVector, Matrix4};
 use super::experiment::PlaneRecord;
 
 /// DFT of a real sequence at a bin (for a record of `n` samples).
-fn dft(values: impl Iterator<Item = f64>, bin: usize, n: usize) -> Complex<f64> {
+pub(crate) fn dft(values: impl Iterator<Item = f64>, bin: usize, n: usize) -> Complex<f64> {
     let w = -2.0 * PI * bin as f64 / n as f64;
     let mut acc = Complex::new(0.0, 0.0);
     for (k, v) in values.enumerate() {

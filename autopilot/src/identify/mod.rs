@@ -395,17 +395,8 @@ fn line_checks(
     bins: &[usize; 5],
     hz: &[f64; 5],
 ) -> Vec<LineCheck> {
-    use nalgebra::Complex;
     let n = seg.len;
-    let dft = |values: &mut dyn Iterator<Item = f64>, bin: usize| {
-        let w = -2.0 * std::f64::consts::PI * bin as f64 / n as f64;
-        let mut acc = Complex::new(0.0, 0.0);
-        for (k, v) in values.enumerate() {
-            let (s, c) = (w * k as f64).sin_cos();
-            acc += Complex::new(c * v, s * v);
-        }
-        acc
-    };
+    let dft = |values: &mut dyn Iterator<Item = f64>, bin: usize| initial::dft(values, bin, n);
     bins.iter()
         .zip(hz)
         .map(|(&bin, &f)| {

@@ -55,12 +55,53 @@ fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// Measures a TRACK run against its reference; `origin` is where TRACK started.
 pub fn measure(reference: &Reference, origin: [f64; 2], samples: &[TrackSample]) -> TrackingReport {
-    let max_abs_tilt_deg = samples.iter().map(|s| s.tilt_deg).fold(0.0, f64::max);
-    let max_speed_mps = samples.iter().map(|s| s.speed).fold(0.0, f64::max);
     let rel = |s: &TrackSample| [s.position[0] - origin[0], s.position[1] - origin[1]];
-    let rms = |e: &[f64]| (e.iter().map(|v| v * v).sum::<f64>() / e.len().max(1) as f64).sqrt();
-    let max = |e: &[f64]| e.iter().copied().fold(0.0, f64::max);
+    let distance =
+        |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    let mut report = TrackingReport {
+        kind: String::new(),
+        axis: None,
+        distance_m: 0.0,
+        settle_s: None,
+        overshoot_percent: None,
+        max_abs_tilt_deg: samples.iter().map(|s| s.tilt_deg).fold(0.0, f64::max),
+        max_speed_mps: samples.iter().map(|s| s.speed).fold(0.0, f64::max),
+        rms_error_m: 0.0,
+        max_error_m: 0.0,
+    };
+    let errors: Vec<f64> = match *reference {
+        Reference::Hold { .. } | Reference::SmoothStep { .. } => {
+            // Distance to where the reference is at each moment.
+            samples
+                .iter()
+                .map(|s| distance(rel(s), reference.at(s.t)))
+                .collect()
+        }
+        Reference::Square { start, .. }
+        | Reference::Circle { start, .. }
+        | Reference::FigureEight { start, .. } => {
+            // Cross-track: distance to the path, sampled finely over one lap.
+            let end = reference.end();
+            let path: Vec<[f64; 2]> = (0..=2000)
+                .map(|k| reference.at(start + (end - start) * k as f64 / 2000.0))
+                .collect();
+            samples
+                .iter()
+                .filter(|s| s.t >= start && s.t <= end)
+                .map(|s| {
+                    let p = rel(s);
+                    path.windows(2)
+                        .map(|w| distance_to_segment(p, w[0], w[1]))
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect()
+        }
+    };
+    report.rms_error_m =
+        (errors.iter().map(|v| v * v).sum::<f64>() / errors.len().max(1) as f64).sqrt();
+    report.max_error_m = errors.iter().copied().fold(0.0, f64::max);
     match *reference {
+        Reference::Hold { .. } => report.kind = "hold".into(),
         Reference::SmoothStep {
             axis,
             from,
@@ -70,105 +111,41 @@ pub fn measure(reference: &Reference, origin: [f64; 2], samples: &[TrackSample])
         } => {
             let i = axis.index();
             let target = from[i] + distance;
-            let errors: Vec<f64> = samples
-                .iter()
-                .map(|s| {
-                    let r = reference.at(s.t);
-                    let p = rel(s);
-                    ((p[0] - r[0]).powi(2) + (p[1] - r[1]).powi(2)).sqrt()
-                })
-                .collect();
+            let off_target = |s: &TrackSample| (rel(s)[i] - target).abs() >= 0.01;
             let last_out = samples
                 .iter()
-                .filter(|s| s.t >= start && (rel(s)[i] - target).abs() >= 0.01)
+                .filter(|s| s.t >= start && off_target(s))
                 .map(|s| s.t)
                 .fold(f64::NAN, f64::max);
-            let settled = samples
-                .last()
-                .is_some_and(|s| (rel(s)[i] - target).abs() < 0.01);
-            let settle_s = settled.then(|| {
+            let settled = samples.last().is_some_and(|s| !off_target(s));
+            let peak = samples
+                .iter()
+                .map(|s| (rel(s)[i] - from[i]) / distance)
+                .fold(f64::NEG_INFINITY, f64::max);
+            report.kind = "smooth-step".into();
+            report.axis = Some(axis.name().into());
+            report.distance_m = distance;
+            report.settle_s = settled.then(|| {
                 if last_out.is_nan() {
                     0.0
                 } else {
                     last_out - start
                 }
             });
-            let peak = samples
-                .iter()
-                .map(|s| (rel(s)[i] - from[i]) / distance)
-                .fold(f64::NEG_INFINITY, f64::max);
-            TrackingReport {
-                kind: "smooth-step".into(),
-                axis: Some(axis.name().into()),
-                distance_m: distance,
-                settle_s,
-                overshoot_percent: Some((100.0 * (peak - 1.0)).max(0.0)),
-                max_abs_tilt_deg,
-                max_speed_mps,
-                rms_error_m: rms(&errors),
-                max_error_m: max(&errors),
-            }
+            report.overshoot_percent = Some((100.0 * (peak - 1.0)).max(0.0));
         }
-        Reference::Hold { at } => {
-            let errors: Vec<f64> = samples
-                .iter()
-                .map(|s| {
-                    let p = rel(s);
-                    ((p[0] - at[0]).powi(2) + (p[1] - at[1]).powi(2)).sqrt()
-                })
-                .collect();
-            TrackingReport {
-                kind: "hold".into(),
-                axis: None,
-                distance_m: 0.0,
-                settle_s: None,
-                overshoot_percent: None,
-                max_abs_tilt_deg,
-                max_speed_mps,
-                rms_error_m: rms(&errors),
-                max_error_m: max(&errors),
-            }
+        Reference::Square { side, .. } => {
+            report.kind = "square".into();
+            report.distance_m = side;
         }
-        Reference::Square { start, side, .. }
-        | Reference::Circle {
-            start,
-            radius: side,
-            ..
+        Reference::Circle { radius, .. } => {
+            report.kind = "circle".into();
+            report.distance_m = radius;
         }
-        | Reference::FigureEight {
-            start, size: side, ..
-        } => {
-            // Cross-track: distance to the path, sampled finely over one lap.
-            let end = reference.end();
-            let path: Vec<[f64; 2]> = (0..=2000)
-                .map(|k| reference.at(start + (end - start) * k as f64 / 2000.0))
-                .collect();
-            let errors: Vec<f64> = samples
-                .iter()
-                .filter(|s| s.t >= start && s.t <= end)
-                .map(|s| {
-                    let p = rel(s);
-                    path.windows(2)
-                        .map(|w| distance_to_segment(p, w[0], w[1]))
-                        .fold(f64::INFINITY, f64::min)
-                })
-                .collect();
-            let kind = match reference {
-                Reference::Square { .. } => "square",
-                Reference::Circle { .. } => "circle",
-                _ => "figure-eight",
-            };
-            TrackingReport {
-                kind: kind.into(),
-                axis: None,
-                distance_m: side,
-                settle_s: None,
-                overshoot_percent: None,
-                max_abs_tilt_deg,
-                max_speed_mps,
-                rms_error_m: rms(&errors),
-                max_error_m: max(&errors),
-            }
+        Reference::FigureEight { size, .. } => {
+            report.kind = "figure-eight".into();
+            report.distance_m = size;
         }
     }
+    report
 }

@@ -44,7 +44,7 @@ pub struct MpcSettings {
 impl MpcSettings {
     /// From the parameters.
     pub fn new(p: &Params) -> Self {
-        let tick = 1.0 / p.get(P::LOOP_HZ);
+        let tick = p.loop_period();
         Self {
             horizon: p.get(P::MPC_N).round() as usize,
             bounded: (p.get(P::MPC_NC).round() as usize).min(p.get(P::MPC_N).round() as usize),

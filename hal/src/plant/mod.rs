@@ -190,8 +190,7 @@ impl Plant {
     /// makes the newest command current.
     pub fn step(&mut self) {
         let period = self.params.frame_period();
-        let was_enabled = self.applied.enable && !self.timed_out;
-        let enabled = was_enabled;
+        let enabled = self.applied.enable && !self.timed_out;
         if self.held && enabled {
             self.held = false;
             self.state.yaw_rate = self.params.yaw.initial_rate_dps.to_radians();
@@ -217,7 +216,7 @@ impl Plant {
         self.timed_out = self.since_command > self.params.motor.timeout + 1e-9;
         self.applied = self.pending;
         let now_enabled = self.applied.enable && !self.timed_out;
-        if was_enabled && !now_enabled {
+        if enabled && !now_enabled {
             // Motors off: the hand catches the body again (a fallen one is picked up).
             self.hold();
         }
