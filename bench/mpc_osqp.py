@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """The MPC benchmark against OSQP (the paper's solver): the QPs our MPC solved during SITL runs,
 exported with `ballbot sitl --export-qps`, solved again with OSQP (warm-started from the last
-QP of the same plane, eps 1e-7) and compared: median and p99 solve times, their
-ratio, and the largest difference in the first input relative to its bound.
+QP of the same plane, eps 1e-7) and compared: median and p99 solve times, their ratio, and
+the largest difference in the first input relative to its bound, over all QPs and over those
+whose bounds bind. Both solve the same softened QP.
 
     cargo build --release -p autopilot
     python3 -m venv .venv-bench && .venv-bench/bin/pip install -r bench/requirements.txt
@@ -24,7 +25,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 BALLBOT = ROOT / "target" / "release" / "ballbot"
 RUNS = [
     ("default pipeline: 20 cm smooth step", []),
-    ("1 m smooth step in 3 s (speed bound active)", ["--track", "smooth-step:y:1.0"]),
+    ("1 m smooth step in 3 s (bounds bind)", ["--track", "smooth-step:y:1.0"]),
     ("1 m square at 10 cm/s", ["--track", "square:1.0:0.1"]),
 ]
 
@@ -37,41 +38,81 @@ def export(args, out):
     return json.loads(qps.read_text()), json.loads(report.read_text())
 
 
+def softened(structure, qp):
+    """The QP we solve, in the variables [U, sigma] with sigma = sqrt(softness) * slack (the same
+    scaling our active-set solver uses): minimise U'HU/2 + f'U + |sigma|^2/2 + sqrt(softness)
+    sum(sigma) subject to |G U + offset| <= bound + sigma / sqrt(softness), sigma >= 0,
+    |U| <= u_max. Returned in OSQP's form l <= A x <= u."""
+    h = np.array(structure["h"])
+    g = np.array(structure["g"])
+    bound = np.array(structure["bound"])
+    n, m = h.shape[0], g.shape[0]
+    root = np.sqrt(structure["softness"])
+    p = sparse.block_diag([sparse.csc_matrix(h), sparse.eye(m)], format="csc")
+    a = sparse.vstack([
+        sparse.hstack([sparse.csc_matrix(g), -sparse.eye(m) / root]),
+        sparse.hstack([sparse.csc_matrix(g), sparse.eye(m) / root]),
+        sparse.hstack([sparse.csc_matrix((m, n)), sparse.eye(m)]),
+        sparse.hstack([sparse.eye(n), sparse.csc_matrix((n, m))]),
+    ], format="csc")
+    return sparse.triu(p, format="csc"), a, n, m, root
+
+
+def data_vectors(structure, qp, n, m, root):
+    bound = np.array(structure["bound"])
+    offset = np.array(qp["offset"])
+    inf = np.inf * np.ones(m)
+    q = np.concatenate([np.array(qp["f"]), root * np.ones(m)])
+    lo = np.concatenate([-inf, -bound - offset, np.zeros(m), -structure["u_max"] * np.ones(n)])
+    hi = np.concatenate([bound - offset, inf, inf, structure["u_max"] * np.ones(n)])
+    return q, lo, hi
+
+
 def solve_all(data):
-    """Solves each QP with OSQP, warm-started per plane. OSQP gets the bounds as hard
-    constraints; where they cannot all hold (our softened bounds let the slack take up a noisy
-    state), OSQP reports the QP infeasible and the instance is counted apart."""
+    """Solves each QP with OSQP, warm-started from the last QP of the same plane. Returns, per
+    QP: OSQP's solve time (us), ours (the tick that ran it), our kind, the first-input
+    difference relative to the bound, and OSQP's status."""
     structures = {s["plane"]: s for s in data["structure"]}
     solvers = {}
-    times, diffs, kinds, infeasible = [], [], [], 0
+    rows = []
     for qp in data["qps"]:
         s = structures[qp["plane"]]
-        f = np.array(qp["f"])
-        offset = np.array(qp["offset"])
-        bound = np.array(s["bound"])
-        n = len(f)
-        lo = np.concatenate([-bound - offset, -s["u_max"] * np.ones(n)])
-        hi = np.concatenate([bound - offset, s["u_max"] * np.ones(n)])
         if qp["plane"] not in solvers:
-            h = sparse.triu(sparse.csc_matrix(np.array(s["h"]))).tocsc()
-            a = sparse.vstack([sparse.csc_matrix(np.array(s["g"])), sparse.eye(n)]).tocsc()
+            p, a, n, m, root = softened(s, qp)
+            q, lo, hi = data_vectors(s, qp, n, m, root)
             solver = osqp.OSQP()
-            solver.setup(h, f, a, lo, hi, eps_abs=1e-7, eps_rel=1e-7, polishing=False,
+            solver.setup(p, q, a, lo, hi, eps_abs=1e-7, eps_rel=1e-7, polishing=False,
                          warm_starting=True, verbose=False, max_iter=20000)
-            solvers[qp["plane"]] = solver
+            solvers[qp["plane"]] = (solver, n, m, root)
         else:
-            solver = solvers[qp["plane"]]
-            solver.update(q=f, l=lo, u=hi)
+            solver, n, m, root = solvers[qp["plane"]]
+            q, lo, hi = data_vectors(s, qp, n, m, root)
+            solver.update(q=q, l=lo, u=hi)
         t0 = time.perf_counter()
         result = solver.solve()
-        elapsed = time.perf_counter() - t0
-        if result.info.status_val in (1, 2):  # solved, solved inaccurate
-            times.append(elapsed)
-            kinds.append(qp["kind"])
-            diffs.append(abs(result.x[0] - qp["u0"]) / s["u_max"])
-        else:
-            infeasible += 1
-    return np.array(times) * 1e6, np.array(diffs), kinds, infeasible
+        elapsed = (time.perf_counter() - t0) * 1e6
+        solved = result.info.status_val in (1, 2)  # solved, solved inaccurate
+        diff = abs(result.x[0] - qp["u0"]) / s["u_max"] if solved else np.nan
+        rows.append((elapsed, qp["tick_us"], qp["kind"], diff, result.info.status))
+    return rows
+
+
+def summary(label, rows):
+    if not rows:
+        print(f"  {label}: none")
+        return
+    theirs = np.array([r[0] for r in rows])
+    ours = np.array([r[1] for r in rows], dtype=float)
+    diffs = np.array([r[3] for r in rows])
+    unsolved = int(np.isnan(diffs).sum())
+    print(f"  {label}: {len(rows)} QPs")
+    print(f"    OSQP warm-started: median {np.median(theirs):8.1f} us, p99 {np.percentile(theirs, 99):8.1f} us"
+          + (f" ({unsolved} not solved)" if unsolved else ""))
+    print(f"    ours (the tick that ran the solve): median {np.median(ours):8.1f} us, "
+          f"p99 {np.percentile(ours, 99):8.1f} us")
+    print(f"    ratio of medians ours / OSQP: {np.median(ours) / np.median(theirs):.3f}")
+    if unsolved < len(rows):
+        print(f"    largest first-input difference: {np.nanmax(diffs):.2e} of the bound")
 
 
 def main():
@@ -81,18 +122,13 @@ def main():
         out = pathlib.Path(tmp)
         for name, args in RUNS:
             data, report = export(args, out)
-            times, diffs, kinds, infeasible = solve_all(data)
+            rows = solve_all(data)
             ours = report["mpc"]
-            constrained = sum(1 for k in kinds if k == "Constrained")
-            print(f"{name}: {len(kinds) + infeasible} QPs, {ours['constrained']} needed our constrained solve; "
-                  f"{infeasible} OSQP did not solve (infeasible as hard bounds, or not converged; ours softens them), "
-                  f"compared on the other {len(kinds)} ({constrained} of them constrained)")
-            print(f"  OSQP warm-started: median {np.median(times):8.1f} us, p99 {np.percentile(times, 99):8.1f} us")
-            print(f"  ours (tick with the solve, in the SITL run): median {ours['solve_us_p50']:8.1f} us, "
-                  f"p99 {ours['solve_us_p99']:8.1f} us")
-            print(f"  ratio of medians ours / OSQP: {ours['solve_us_p50'] / np.median(times):.3f}")
-            if len(diffs):
-                print(f"  largest first-input difference: {diffs.max():.2e} of the bound")
+            print(f"{name}: {ours['solves']} solves, {ours['constrained']} constrained "
+                  f"({ours['clarabel']} by clarabel), {ours['failures']} failed")
+            summary("all", rows)
+            summary("constrained (active set or clarabel)",
+                    [r for r in rows if r[2] != "Unconstrained"])
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 //! One MPC solve (horizon 40, the paper's weights and bounds) on the default plant's LQR loop:
-//! an unconstrained one (a 20 cm step ahead) and one whose bounds are active (1 m ahead, moving).
+//! an unconstrained one (a 20 cm step ahead), and one whose bounds are active (1 m ahead, moving)
+//! solved by the active-set method and, for comparison, by clarabel (the fallback).
 
 use autopilot::mpc::{DualModeMpc, MpcSettings, SolveKind};
 use autopilot::{ModelSource, Params, PlanarModel, design_lqr};
@@ -18,13 +19,22 @@ fn bench(c: &mut Criterion) {
     let z_rest = [0.0; 5];
     let z_moving = [0.0, 0.03, 0.12, 0.2, 300.0];
     assert_eq!(mpc.solve(&z_rest, &step, false).1, SolveKind::Unconstrained);
-    assert_eq!(mpc.solve(&z_moving, &far, false).1, SolveKind::Constrained);
+    assert_eq!(mpc.solve(&z_moving, &far, false).1, SolveKind::ActiveSet);
     c.bench_function("mpc_unconstrained", |b| {
         b.iter(|| black_box(mpc.solve(black_box(&z_rest), &step, false)))
     });
+    // Cold: from the slack bounds alone, every binding bound added (45 steps here). In a run
+    // the previous solve's active set is the start, and few bounds enter or leave.
+    mpc.set_warm_start(false);
+    c.bench_function("mpc_active_set_cold", |b| {
+        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &far, false)))
+    });
+    mpc.set_warm_start(true);
+    mpc.set_skip_active_set(true);
+    assert_eq!(mpc.solve(&z_moving, &far, false).1, SolveKind::Clarabel);
     let mut group = c.benchmark_group("mpc");
     group.sample_size(20);
-    group.bench_function("constrained", |b| {
+    group.bench_function("clarabel", |b| {
         b.iter(|| black_box(mpc.solve(black_box(&z_moving), &far, false)))
     });
     group.finish();

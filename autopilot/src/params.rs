@@ -136,6 +136,7 @@ declare_params! {
     MPC_RATE_MAX = "MPC_RATE_MAX", "deg/s", [1.0, 500.0], 25.0, "MPC bound on |tilt rate| (softened).";
     MPC_U_MAX = "MPC_U_MAX", "steps/s", [1.0, 1.0e5], 1000.0, "MPC bound on |u_mpc|.";
     MPC_SOFT = "MPC_SOFT", "1", [1.0, 1.0e12], 1.0e8, "Penalty on violating a softened MPC bound.";
+    MPC_AS_ITER = "MPC_AS_ITER", "steps", [1.0, 10000.0], 140.0, "Active-set budget per MPC solve (constraints added or dropped; ~1 ms here) before clarabel takes over.";
     MPC_LPF_HZ = "MPC_LPF_HZ", "Hz", [0.05, 50.0], 1.0, "Butterworth cutoff on the MPC input.";
     // Arming and failsafes.
     ARM_TILT_DEG = "ARM_TILT_DEG", "deg", [0.5, 20.0], 5.0, "Arming needs both tilts below this.";

@@ -253,8 +253,8 @@ impl Report {
         }
         if let Some(m) = &self.mpc {
             out.push_str(&format!(
-                "  mpc: {} solves, {} constrained, {} failed; tick with solve median {} us, p99 {} us\n",
-                m["solves"], m["constrained"], m["failures"], fmt_num(&m["solve_us_p50"]), fmt_num(&m["solve_us_p99"])
+                "  mpc: {} solves, {} constrained ({} by clarabel), {} failed; tick with solve median {} us, p99 {} us\n",
+                m["solves"], m["constrained"], m["clarabel"], m["failures"], fmt_num(&m["solve_us_p50"]), fmt_num(&m["solve_us_p99"])
             ));
         }
         out.push_str(&format!(

@@ -150,8 +150,10 @@ pub struct MpcCounts {
     pub solves: u64,
     /// Failed solves (LQR alone until the next one).
     pub failures: u64,
-    /// Solves that needed the constrained QP.
+    /// Solves that needed the constrained QP (the active-set method or clarabel).
     pub constrained: u64,
+    /// Of those, the ones clarabel solved because the active-set method could not.
+    pub clarabel: u64,
 }
 
 /// Designs the LQR and the MPC of a plane on a model and installs them.
@@ -371,7 +373,11 @@ pub fn run(
                     mpc_counts.solves += 1;
                     match step.kind {
                         crate::mpc::SolveKind::Failed => mpc_counts.failures += 1,
-                        crate::mpc::SolveKind::Constrained => mpc_counts.constrained += 1,
+                        crate::mpc::SolveKind::ActiveSet => mpc_counts.constrained += 1,
+                        crate::mpc::SolveKind::Clarabel => {
+                            mpc_counts.constrained += 1;
+                            mpc_counts.clarabel += 1;
+                        }
                         crate::mpc::SolveKind::Unconstrained => {}
                     }
                     if config.export_qps.is_some()
@@ -380,7 +386,9 @@ pub fn run(
                         if !structures.iter().any(|s| s.plane == plane.name()) {
                             structures.push(mpc.structure(plane.name()));
                         }
-                        exported.push(mpc.export(plane.name(), t, &step.z0, step.u0, step.kind));
+                        let mut qp = mpc.export(plane.name(), t, &step.z0, step.u0, step.kind);
+                        qp.tick_us = tick_us;
+                        exported.push(qp);
                     }
                 }
             }

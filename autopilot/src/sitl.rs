@@ -422,6 +422,7 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
             "solves": summary.mpc_counts.solves,
             "failures": summary.mpc_counts.failures,
             "constrained": summary.mpc_counts.constrained,
+            "clarabel": summary.mpc_counts.clarabel,
             "solve_us_p50": summary.mpc_ticks.quantile(0.5),
             "solve_us_p99": summary.mpc_ticks.quantile(0.99),
             "timing": "wall time of the control ticks that ran an MPC solve (one or two planes)",

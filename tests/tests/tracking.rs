@@ -151,6 +151,8 @@ fn a_step_that_needs_the_bounds_is_solved_by_the_constrained_qp() {
         "{:?}",
         summary.mpc_counts
     );
+    // The active-set method solves every one of them within its budget; clarabel is not needed.
+    assert_eq!(summary.mpc_counts.clarabel, 0, "{:?}", summary.mpc_counts);
     assert_eq!(summary.mpc_counts.failures, 0);
     let t = summary.tracking.unwrap();
     assert!(t.settle_s.is_some(), "reaches the target: {t:?}");

@@ -3,12 +3,17 @@
 //! is held over that period, passes a 2nd-order Butterworth low-pass at the control rate, and
 //! is added to the LQR's command.
 //!
-//! The QP is condensed over the horizon (`U` only) and built once per design. Each solve first
-//! takes the unconstrained optimum (a precomputed Cholesky factor): when it meets every bound it
-//! is the QP's optimum. Otherwise clarabel solves the QP with the state bounds softened (one
-//! slack per bound and step, heavily penalised) so a noisy state never makes it infeasible; its
-//! data are updated in place (`update_q`, `update_b`).
+//! The QP is condensed over the horizon (`U` only) and built once per design, with the state
+//! bounds softened (one slack per bound and step, penalised linearly and quadratically by
+//! `MPC_SOFT`) so a noisy state never makes it infeasible. Each solve takes, in order:
+//! 1. the unconstrained optimum (a precomputed Cholesky factor): when it meets every bound it is
+//!    the QP's optimum;
+//! 2. else a dual active-set solve ([`active_set`]) started from that optimum with every slack
+//!    at zero: a dual-feasible point, so only the few bounds that bind are added;
+//! 3. else (iteration limit, numerical trouble) clarabel's interior point on the same softened
+//!    QP in its sparse form, data updated in place (`update_q`, `update_b`).
 
+pub mod active_set;
 pub mod metrics;
 pub mod reference;
 
@@ -19,6 +24,7 @@ use serde::Serialize;
 
 use crate::design::LqrDesign;
 use crate::params::{P, Params};
+use active_set::{ActiveSetError, DualActiveSet, Normal};
 
 /// The MPC's settings (from the `MPC_*` parameters).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,6 +45,8 @@ pub struct MpcSettings {
     pub u_max: f64,
     /// Penalty on the softened state bounds.
     pub softness: f64,
+    /// Active-set steps per solve before clarabel takes over.
+    pub active_set_budget: usize,
 }
 
 impl MpcSettings {
@@ -58,6 +66,7 @@ impl MpcSettings {
             ],
             u_max: p.get(P::MPC_U_MAX),
             softness: p.get(P::MPC_SOFT),
+            active_set_budget: p.get(P::MPC_AS_ITER).round() as usize,
         }
     }
 }
@@ -67,14 +76,16 @@ impl MpcSettings {
 pub enum SolveKind {
     /// The unconstrained optimum met every bound.
     Unconstrained,
-    /// clarabel solved the constrained QP.
-    Constrained,
+    /// The active-set method solved the constrained QP.
+    ActiveSet,
+    /// clarabel solved the constrained QP (the active-set method could not).
+    Clarabel,
     /// No solution: the MPC input is zero (LQR alone) until the next solve.
     Failed,
 }
 
-/// One exported QP: minimise `U' H U / 2 + f' U` subject to `lo <= G U <= hi` (the softened
-/// state bounds as hard ones) and `|U| <= u_max`.
+/// One exported QP: minimise `U' H U / 2 + f' U + softness sum(s + s^2 / 2)` subject to
+/// `|G U + offset| <= bound + s`, `s >= 0` and `|U| <= u_max`.
 #[derive(Debug, Clone, Serialize)]
 pub struct ExportedQp {
     /// Plane.
@@ -89,6 +100,9 @@ pub struct ExportedQp {
     pub u0: f64,
     /// How we solved it.
     pub kind: SolveKind,
+    /// Wall time of the control tick that solved it (both planes' solves when both ran), us;
+    /// filled by the runtime.
+    pub tick_us: f64,
 }
 
 /// The structure every exported QP of a plane shares.
@@ -119,7 +133,10 @@ pub struct DualModeMpc {
     theta: [DMatrix<f64>; 4],
     hessian: DMatrix<f64>,
     cholesky: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    active_set: DualActiveSet,
     solver: DefaultSolver<f64>,
+    /// Forces the clarabel path (tests of the fallback).
+    skip_active_set: bool,
     // Buffers, reused every solve.
     f: DVector<f64>,
     u: DVector<f64>,
@@ -127,6 +144,9 @@ pub struct DualModeMpc {
     q_buf: Vec<f64>,
     b_buf: Vec<f64>,
     error: DVector<f64>,
+    as_linear: Vec<f64>,
+    as_bounds: Vec<f64>,
+    as_x: Vec<f64>,
 }
 
 impl std::fmt::Debug for DualModeMpc {
@@ -146,6 +166,9 @@ pub enum MpcError {
     /// clarabel refused the problem.
     #[error("clarabel refused the MPC problem: {0}")]
     Solver(String),
+    /// The active-set solver could not be set up.
+    #[error("the MPC's active-set solver: {0}")]
+    ActiveSet(#[from] ActiveSetError),
 }
 
 impl DualModeMpc {
@@ -185,7 +208,9 @@ impl DualModeMpc {
         let hessian = (theta[0].transpose() * &theta[0]) * settings.q_position
             + DMatrix::<f64>::identity(n, n) * settings.r;
         let cholesky = hessian.clone().cholesky().ok_or(MpcError::Hessian)?;
+        let active_set = Self::build_active_set(&hessian, &theta, &settings)?;
         let solver = Self::build_solver(&a_m, &b_m, &settings)?;
+        let (as_vars, as_rows) = (active_set.variables(), active_set.constraints());
         Ok(Self {
             settings,
             a_m,
@@ -194,14 +219,106 @@ impl DualModeMpc {
             theta,
             hessian,
             cholesky,
+            active_set,
             solver,
+            skip_active_set: false,
             f: DVector::zeros(n),
             u: DVector::zeros(n),
             predicted: DVector::zeros(n),
             q_buf: vec![0.0; 6 * n + 3 * settings.bounded],
             b_buf: Self::initial_b(&settings),
             error: DVector::zeros(n),
+            as_linear: vec![0.0; as_vars],
+            as_bounds: vec![0.0; as_rows],
+            as_x: vec![0.0; as_vars],
         })
+    }
+
+    /// The softened condensed QP for the active-set method, in scaled slacks
+    /// `sigma = sqrt(MPC_SOFT) s` so that their Hessian block is the identity:
+    /// variables `[U (N), sigma (3 NC)]`, minimise `U'HU/2 + f'U + |sigma|^2/2 + sqrt(MPC_SOFT)
+    /// sum(sigma)` (the same objective as `MPC_SOFT (s + s^2/2)`) subject to, per bound `b` and
+    /// step `k`, `-+ (G U)_bk + sigma_bk / sqrt(MPC_SOFT) >= +-offset_bk - bound_b`,
+    /// `sigma >= 0` (active at the start), and `+-U >= -u_max`.
+    fn build_active_set(
+        hessian: &DMatrix<f64>,
+        theta: &[DMatrix<f64>; 4],
+        s: &MpcSettings,
+    ) -> Result<DualActiveSet, MpcError> {
+        let (n, nc) = (s.horizon, s.bounded);
+        let vars = n + 3 * nc;
+        let mut h = DMatrix::<f64>::identity(vars, vars);
+        h.view_mut((0, 0), (n, n)).copy_from(hessian);
+        let root = s.softness.sqrt();
+        let mut normals = Vec::with_capacity(9 * nc + 2 * n);
+        for b in 0..3 {
+            for k in 0..nc {
+                for sign in [-1.0, 1.0] {
+                    let mut entries: Vec<(usize, f64)> = (0..n)
+                        .map(|j| (j, sign * theta[b + 1][(k, j)]))
+                        .filter(|e| e.1 != 0.0)
+                        .collect();
+                    entries.push((n + b * nc + k, 1.0 / root));
+                    normals.push(Normal {
+                        entries,
+                        scale: s.state_bounds[b],
+                    });
+                }
+            }
+        }
+        let first_slack_bound = normals.len();
+        for b in 0..3 {
+            for k in 0..nc {
+                normals.push(Normal {
+                    entries: vec![(n + b * nc + k, 1.0)],
+                    scale: root * s.state_bounds[b],
+                });
+            }
+        }
+        for k in 0..n {
+            for sign in [1.0, -1.0] {
+                normals.push(Normal {
+                    entries: vec![(k, sign)],
+                    scale: s.u_max,
+                });
+            }
+        }
+        let initial = (first_slack_bound..first_slack_bound + 3 * nc).collect();
+        let mut solver = DualActiveSet::new(&h, normals, initial)?;
+        solver.set_iteration_limit(s.active_set_budget);
+        Ok(solver)
+    }
+
+    /// The active-set solve of the softened QP for state `z` (with `self.f` set); the first input.
+    fn solve_active_set(&mut self, z: &SVector<f64, 5>) -> Option<f64> {
+        let s = self.settings;
+        let (n, nc) = (s.horizon, s.bounded);
+        let root = s.softness.sqrt();
+        self.as_linear[..n].copy_from_slice(self.f.as_slice());
+        self.as_linear[n..].iter_mut().for_each(|v| *v = root);
+        let mut row = 0;
+        for b in 0..3 {
+            self.gamma[b + 1].mul_to(z, &mut self.predicted);
+            for k in 0..nc {
+                let offset = self.predicted[k];
+                self.as_bounds[row] = offset - s.state_bounds[b];
+                self.as_bounds[row + 1] = -offset - s.state_bounds[b];
+                row += 2;
+            }
+        }
+        self.as_bounds[row..row + 3 * nc]
+            .iter_mut()
+            .for_each(|v| *v = 0.0);
+        self.as_bounds[row + 3 * nc..]
+            .iter_mut()
+            .for_each(|v| *v = -s.u_max);
+        match self
+            .active_set
+            .solve(&self.as_linear, &self.as_bounds, &mut self.as_x)
+        {
+            Ok(_) if self.as_x[0].is_finite() => Some(self.as_x[0].clamp(-s.u_max, s.u_max)),
+            _ => None,
+        }
     }
 
     /// The constrained QP in its sparse form (states as variables, so the KKT system is banded):
@@ -288,7 +405,9 @@ impl DualModeMpc {
             tol_gap_abs: 1e-6,
             tol_gap_rel: 1e-6,
             tol_feas: 1e-7,
-            max_iter: 50,
+            // 13 to 17 iterations at ~90 us on the default problem; the budget keeps the worst
+            // tick (active set exhausted, then clarabel) within a control period.
+            max_iter: 25,
             ..DefaultSettings::default()
         };
         DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
@@ -343,10 +462,26 @@ impl DualModeMpc {
         self.u.neg_mut();
         self.cholesky.solve_mut(&mut self.u);
         if self.meets_bounds(&z) {
+            // The next constrained solve starts afresh: the last active set is stale.
+            self.active_set.forget();
             return (self.u[0], SolveKind::Unconstrained);
         }
-        // Constrained, softened, in the sparse form: q on the positions and the slacks, b on
-        // the first dynamics rows.
+        if !self.skip_active_set
+            && let Some(u0) = self.solve_active_set(&z)
+        {
+            return (u0, SolveKind::ActiveSet);
+        }
+        match self.solve_clarabel(&z, reference) {
+            Some(u0) => (u0, SolveKind::Clarabel),
+            None => (0.0, SolveKind::Failed),
+        }
+    }
+
+    /// clarabel on the softened QP in its sparse form: q on the positions and the slacks, b on
+    /// the first dynamics rows. The first input.
+    fn solve_clarabel(&mut self, z: &SVector<f64, 5>, reference: &[f64]) -> Option<f64> {
+        let s = self.settings;
+        let n = s.horizon;
         for k in 0..n {
             self.q_buf[n + 5 * k] = -reference[k];
         }
@@ -358,20 +493,26 @@ impl DualModeMpc {
         let updated =
             self.solver.update_q(&self.q_buf).is_ok() && self.solver.update_b(&self.b_buf).is_ok();
         if !updated {
-            return (0.0, SolveKind::Failed);
+            return None;
         }
         self.solver.solve();
         match self.solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 let u0 = self.solver.solution.x[0];
-                if u0.is_finite() {
-                    (u0.clamp(-s.u_max, s.u_max), SolveKind::Constrained)
-                } else {
-                    (0.0, SolveKind::Failed)
-                }
+                u0.is_finite().then(|| u0.clamp(-s.u_max, s.u_max))
             }
-            _ => (0.0, SolveKind::Failed),
+            _ => None,
         }
+    }
+
+    /// Sends every constrained solve to clarabel (tests and benchmarks of the fallback).
+    pub fn set_skip_active_set(&mut self, skip: bool) {
+        self.skip_active_set = skip;
+    }
+
+    /// Whether the active-set method starts from the previous solve's active set (default).
+    pub fn set_warm_start(&mut self, on: bool) {
+        self.active_set.set_warm_start(on);
     }
 
     fn meets_bounds(&mut self, z: &SVector<f64, 5>) -> bool {
@@ -414,6 +555,7 @@ impl DualModeMpc {
             offset,
             u0,
             kind,
+            tick_us: f64::NAN,
         }
     }
 
@@ -444,5 +586,83 @@ impl DualModeMpc {
     /// The lifted predictor `(A_M, B_M)`.
     pub fn predictor(&self) -> (&SMatrix<f64, 5, 5>, &SVector<f64, 5>) {
         (&self.a_m, &self.b_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::{ModelSource, design_lqr};
+    use crate::model::PlanarModel;
+    use hal::{Plant, PlantParams};
+
+    fn mpc() -> DualModeMpc {
+        let lin = Plant::new(PlantParams::default(), 0).linearize();
+        let model = PlanarModel::from_ab(&lin.a, &lin.b);
+        let params = Params::default();
+        let design = design_lqr(&model, ModelSource::Truth, &params, 0.005).unwrap();
+        DualModeMpc::new(&design, MpcSettings::new(&params), 0.005).unwrap()
+    }
+
+    #[test]
+    fn the_active_set_and_clarabel_agree_where_the_bounds_bind() {
+        let mut fast = mpc();
+        let mut slow = mpc();
+        slow.set_skip_active_set(true);
+        let u_max = fast.settings().u_max;
+        let mut compared = 0;
+        // States from rest to beyond the bounds (a state past a bound needs the slack), and
+        // references up to 2 m away on either side.
+        for (i, tilt) in [-0.06, -0.02, 0.0, 0.03, 0.07].into_iter().enumerate() {
+            for speed in [-0.2, -0.1, 0.0, 0.12, 0.16] {
+                for (j, target) in [-2.0, -0.5, 0.3, 1.0, 2.0].into_iter().enumerate() {
+                    let z0 = [
+                        0.1 * i as f64,
+                        tilt,
+                        speed,
+                        4.0 * tilt,
+                        200.0 * (j as f64 - 2.0),
+                    ];
+                    let reference = vec![target; 40];
+                    let (u_fast, kind) = fast.solve(&z0, &reference, false);
+                    if kind == SolveKind::Unconstrained {
+                        continue;
+                    }
+                    assert_eq!(kind, SolveKind::ActiveSet, "{z0:?} -> {target}");
+                    let (u_slow, kind) = slow.solve(&z0, &reference, false);
+                    assert_eq!(kind, SolveKind::Clarabel);
+                    assert!(
+                        (u_fast - u_slow).abs() < 1e-3 * u_max,
+                        "{z0:?} -> {target}: active set {u_fast}, clarabel {u_slow}"
+                    );
+                    // Ours is the exact optimum: never worse than clarabel's (which stops at a
+                    // relative gap of 1e-6).
+                    let ours = objective(&fast, &z0, &fast.as_x[..40]);
+                    let theirs = objective(&slow, &z0, &slow.solver.solution.x[..40]);
+                    assert!(
+                        ours <= theirs + 1e-9 * theirs.abs(),
+                        "{z0:?} -> {target}: objective {ours} vs clarabel's {theirs}"
+                    );
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 50, "only {compared} constrained cases");
+    }
+
+    /// The softened QP's objective at `u`, every slack at its least.
+    fn objective(m: &DualModeMpc, z0: &[f64; 5], u: &[f64]) -> f64 {
+        let s = m.settings;
+        let z = SVector::<f64, 5>::from_column_slice(z0);
+        let u = DVector::from_column_slice(u);
+        let mut j = 0.5 * u.dot(&(&m.hessian * &u)) + m.f.dot(&u);
+        for b in 0..3 {
+            let predicted = &m.gamma[b + 1] * z + &m.theta[b + 1] * &u;
+            for k in 0..s.bounded {
+                let slack = (predicted[k].abs() - s.state_bounds[b]).max(0.0);
+                j += s.softness * (slack + slack * slack / 2.0);
+            }
+        }
+        j
     }
 }

@@ -1,0 +1,104 @@
+//! The control tick allocates nothing: BALANCE, LQR, and TRACK with the MPC's constrained
+//! solves (the active-set path) included. Counted by a global allocator that counts only on the
+//! thread that asked for it. One test in this binary, so no other test's allocations mix in.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use autopilot::mpc::SolveKind;
+use autopilot::mpc::reference::Reference;
+use autopilot::{Command, Mode};
+use hal::{Board, Plane, SimBoard};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged; the counter only observes.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.with(Cell::get) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: the caller's contract is passed on as it is.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: as above.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.with(Cell::get) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: as above.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn the_control_tick_allocates_nothing_in_any_mode() {
+    let plant = tests::plant_at([2.0, -1.0], 4);
+    let mut core = tests::lqr_core(tests::truth_model(&plant));
+    let mut board = SimBoard::new(plant);
+    // 1 m in 1 s: far more than the 15 cm/s bound allows, so the bounds bind.
+    let step = Reference::SmoothStep {
+        axis: Plane::Y,
+        from: [0.0; 2],
+        distance: 1.0,
+        start: 7.0,
+        duration: 1.0,
+    };
+    let mut commands = Vec::with_capacity(2);
+    let (mut counted, mut constrained) = (0, 0);
+    let mut allocations_by_mode = Vec::new();
+    for tick in 0..4_000u32 {
+        let frame = board.read_frame().unwrap();
+        commands.clear();
+        match tick {
+            40 => commands.push(Command::Arm),
+            1_000 => commands.push(Command::SetMode(Mode::Lqr)),
+            1_400 => {
+                commands.push(Command::SetMode(Mode::Track));
+                commands.push(Command::SetReference(step));
+            }
+            _ => {}
+        }
+        // Mode changes build nothing in the tick either, but the first ticks after arming
+        // (gyro calibration ends) and each switch are counted too: only warm-up is skipped.
+        let counting = tick >= 20;
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        COUNTING.with(|c| c.set(counting));
+        let out = core.tick(&frame, &commands);
+        COUNTING.with(|c| c.set(false));
+        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        if allocated > 0 {
+            allocations_by_mode.push((tick, core.mode(), allocated));
+        }
+        counted += usize::from(counting);
+        if let Some(step) = core.last_mpc(Plane::Y)
+            && step.time_us == frame.time_us
+            && step.kind == SolveKind::ActiveSet
+        {
+            constrained += 1;
+        }
+        board.write_command(&out.motor).unwrap();
+    }
+    assert_eq!(core.mode(), Mode::Track, "still tracking");
+    assert!(constrained >= 5, "only {constrained} constrained solves");
+    assert!(counted > 3_900);
+    assert!(
+        allocations_by_mode.is_empty(),
+        "ticks that allocated (tick, mode, allocations): {allocations_by_mode:?}"
+    );
+}
