@@ -46,6 +46,8 @@ enum IdentifyPlanes {
 }
 
 #[derive(Debug, Subcommand)]
+// Holds a `TrackSpec` inline; parsed once.
+#[allow(clippy::large_enum_variant)]
 enum Cmd {
     /// Software in the loop: the autopilot against the simulated plant. With no shortcut flag
     /// it runs the paper's pipeline as far as this build has it.
@@ -63,6 +65,7 @@ enum Cmd {
         #[arg(long)]
         experiment: Option<PathBuf>,
         /// Balance, identify, LQR, then TRACK: smooth-step:AXIS:METRES, square:SIDE_M:SPEED_M_S,
+        /// waypoints:SPEED_M_S:DWELL_S:X,Y[:X,Y...] (metres from where TRACK starts),
         /// circle:RADIUS_M:PERIOD_S, figure-eight:SIZE_M:PERIOD_S or hold.
         #[arg(long, conflicts_with_all = ["balance", "identify"])]
         track: Option<TrackSpec>,

@@ -52,6 +52,9 @@ impl Mode {
 
 /// A command into the core.
 #[derive(Debug, Clone, Copy, PartialEq)]
+// A waypoint path is stored inline (fixed capacity, about 0.5 KB) rather than boxed: the core
+// copies the commanded reference, and a box would allocate in the control tick.
+#[allow(clippy::large_enum_variant)]
 pub enum Command {
     /// Arm into BALANCE.
     Arm,

@@ -241,14 +241,28 @@ impl Report {
             ));
         }
         for t in &self.tracking {
+            let kind = t["kind"].as_str().unwrap_or("?");
+            let what = match kind {
+                "smooth-step" => format!(
+                    "{} m in {}: within 1 cm after {} s, overshoot {} %",
+                    fmt_num(&t["distance_m"]),
+                    t["axis"].as_str().unwrap_or("?"),
+                    fmt_num(&t["settle_s"]),
+                    fmt_num(&t["overshoot_percent"]),
+                ),
+                "hold" => format!("rms drift {} m", fmt_num(&t["rms_error_m"])),
+                _ => format!(
+                    "({} m): rms cross-track {} m, max {} m",
+                    fmt_num(&t["distance_m"]),
+                    fmt_num(&t["rms_error_m"]),
+                    fmt_num(&t["max_error_m"]),
+                ),
+            };
             out.push_str(&format!(
-                "  tracking {} {}: settle {} s, overshoot {} %, max tilt {} deg, rms error {} m\n",
-                t["kind"].as_str().unwrap_or("?"),
-                t["axis"].as_str().unwrap_or(""),
-                fmt_num(&t["settle_s"]),
-                fmt_num(&t["overshoot_percent"]),
+                "  tracking {kind} {what}; final error {} m, max tilt {} deg, max speed {} m/s\n",
+                fmt_num(&t["final_error_m"]),
                 fmt_num(&t["max_abs_tilt_deg"]),
-                fmt_num(&t["rms_error_m"]),
+                fmt_num(&t["max_speed_mps"]),
             ));
         }
         if let Some(m) = &self.mpc {

@@ -8,6 +8,7 @@ use hal::{Plane, Plant, PlantParams, SimBoard};
 use crate::design::{ModelSource, params_model};
 use crate::model::PlanarModel;
 use crate::mpc::reference::Reference;
+use crate::mpc::waypoints::WaypointPath;
 use crate::report::{LqrReport, Report, TruthPlane};
 use crate::runtime::{
     IdentifyConfig, IdentifyOutcome, RunConfig, Scheduled, Speed, install_model, run,
@@ -31,11 +32,14 @@ pub fn identification_entries(outcomes: &[IdentifyOutcome]) -> Vec<serde_json::V
 
 /// What TRACK follows in a SITL run.
 #[derive(Debug, Clone, Copy, PartialEq)]
+// Holds a waypoint path inline (about 0.5 KB), as `Reference` does; built once per run.
+#[allow(clippy::large_enum_variant)]
 pub enum TrackSpec {
     /// The paper's smooth step along an axis, m (3 s transition).
     SmoothStep(Plane, f64),
-    /// A square of side m at speed m/s.
-    Square(f64, f64),
+    /// Waypoints from the TRACK origin (`waypoints:SPEED:DWELL:X,Y:...`, or a square:
+    /// `square:SIDE:SPEED`, 2 s dwell at each corner).
+    Waypoints(WaypointPath),
     /// A circle of radius m, one turn in s.
     Circle(f64, f64),
     /// A figure-eight of half-width m, one figure in s.
@@ -69,10 +73,39 @@ impl std::str::FromStr for TrackSpec {
                 }
                 Ok(TrackSpec::SmoothStep(axis, d))
             }
-            ["square", side, speed] => Ok(TrackSpec::Square(
+            ["square", side, speed] => WaypointPath::square(
+                [0.0; 2],
                 number(side, "the side")?,
                 number(speed, "the speed")?,
-            )),
+                2.0,
+                0.0,
+            )
+            .map(TrackSpec::Waypoints)
+            .map_err(|e| format!("`{text}`: {e}")),
+            ["waypoints", speed, dwell, points @ ..] => {
+                let speed = number(speed, "the speed")?;
+                let dwell: f64 = dwell
+                    .parse()
+                    .map_err(|_| format!("`{text}`: the dwell must be a number of seconds"))?;
+                let points = points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| {
+                        let xy: Vec<Option<f64>> =
+                            p.split(',').map(|v| v.trim().parse().ok()).collect();
+                        match xy.as_slice() {
+                            [Some(x), Some(y)] => Ok([*x, *y]),
+                            _ => Err(format!(
+                                "`{text}`: waypoint {} is `{p}`, not X,Y in metres",
+                                i + 1
+                            )),
+                        }
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                WaypointPath::new([0.0; 2], &points, speed, dwell, 0.0)
+                    .map(TrackSpec::Waypoints)
+                    .map_err(|e| format!("`{text}`: {e}"))
+            }
             ["circle", r, period] => Ok(TrackSpec::Circle(
                 number(r, "the radius")?,
                 number(period, "the period")?,
@@ -83,7 +116,8 @@ impl std::str::FromStr for TrackSpec {
             )),
             _ => Err(format!(
                 "`{text}` is not a track: use smooth-step:AXIS:METRES, square:SIDE_M:SPEED_M_S, \
-                 circle:RADIUS_M:PERIOD_S, figure-eight:SIZE_M:PERIOD_S or hold"
+                 waypoints:SPEED_M_S:DWELL_S:X,Y[:X,Y...], circle:RADIUS_M:PERIOD_S, \
+                 figure-eight:SIZE_M:PERIOD_S or hold"
             )),
         }
     }
@@ -109,13 +143,7 @@ impl TrackSpec {
                 start,
                 duration: 3.0,
             },
-            TrackSpec::Square(side, speed) => Reference::Square {
-                from,
-                side,
-                speed,
-                dwell: 2.0,
-                start,
-            },
+            TrackSpec::Waypoints(path) => Reference::Waypoints(path.starting_at(start)),
             TrackSpec::Circle(radius, period) => Reference::Circle {
                 from,
                 radius,
@@ -143,6 +171,8 @@ impl TrackSpec {
 
 /// What a SITL run does.
 #[derive(Debug, Clone, Copy, PartialEq)]
+// Holds a `TrackSpec` inline; built once per run.
+#[allow(clippy::large_enum_variant)]
 pub enum Scenario {
     /// Nothing: wait for commands.
     Idle,

@@ -53,8 +53,22 @@ fn holding_position_for_60_s_drifts_under_1_cm_rms() {
 }
 
 #[test]
+fn an_irregular_waypoint_path_is_followed_and_held_at_its_end() {
+    // A zigzag with a diagonal leg and a leg back: both planes move at once on the diagonals.
+    let spec: TrackSpec = "waypoints:0.1:1:0.5,0:0.8,0.4:0.2,0.6".parse().unwrap();
+    let (t, _) = track(spec, 4);
+    assert_eq!(t.kind, "waypoints");
+    assert!((t.distance_m - (0.5 + 0.5 + 0.6f64.hypot(0.2))).abs() < 1e-9);
+    assert!(t.rms_error_m < 0.03, "rms cross-track {}", t.rms_error_m);
+    assert!(t.max_speed_mps < 0.15 + 0.03, "speed {}", t.max_speed_mps);
+    // Held at the last waypoint: the run ends 20 s after the path's end.
+    let off = t.final_error_m.expect("samples");
+    assert!(off < 0.01, "{off} m from the last waypoint");
+}
+
+#[test]
 fn a_1_m_square_at_10_cm_s_keeps_the_cross_track_error_under_3_cm_rms() {
-    let (t, _) = track(TrackSpec::Square(1.0, 0.1), 3);
+    let (t, _) = track("square:1.0:0.1".parse().unwrap(), 3);
     assert!(t.rms_error_m < 0.03, "rms cross-track {}", t.rms_error_m);
 }
 
@@ -164,6 +178,11 @@ fn bad_track_specs_are_refused_with_the_forms_that_work() {
     for (text, needle) in [
         ("smooth-step:z:0.2", "plane"),
         ("square:1:-0.1", "speed"),
+        ("square:1:5", "at most 2 m/s"),
+        ("waypoints:0.1:1", "at least one waypoint"),
+        ("waypoints:0.1:1:0.5,0:0.5", "waypoint 2 is `0.5`"),
+        ("waypoints:0.1:-1:0.5,0", "dwell"),
+        ("waypoints:0.1:1:500,0", "within 100 m"),
         ("zigzag", "is not a track"),
     ] {
         let err = text.parse::<TrackSpec>().unwrap_err();

@@ -21,11 +21,11 @@ pub struct TrackSample {
 /// The report's `tracking` entry.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct TrackingReport {
-    /// smooth-step, square, circle, figure-eight or hold.
+    /// smooth-step, waypoints, circle, figure-eight or hold.
     pub kind: String,
     /// The moving axis (steps).
     pub axis: Option<String>,
-    /// Step distance or square side, m.
+    /// Step distance, path length (waypoints), radius (circle) or half-width (figure-eight), m.
     pub distance_m: f64,
     /// From the start of the transition until within 1 cm for good, s (steps).
     pub settle_s: Option<f64>,
@@ -40,6 +40,9 @@ pub struct TrackingReport {
     pub rms_error_m: f64,
     /// Largest such distance, m.
     pub max_error_m: f64,
+    /// Distance from the reference at the last sample (where a path ends and holds), m; along
+    /// the moving axis for a step (the other plane may have no model and keep the double loop).
+    pub final_error_m: Option<f64>,
 }
 
 fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -68,6 +71,13 @@ pub fn measure(reference: &Reference, origin: [f64; 2], samples: &[TrackSample])
         max_speed_mps: samples.iter().map(|s| s.speed).fold(0.0, f64::max),
         rms_error_m: 0.0,
         max_error_m: 0.0,
+        final_error_m: samples.last().map(|s| match *reference {
+            Reference::SmoothStep { axis, .. } => {
+                let i = axis.index();
+                (rel(s)[i] - reference.at(s.t)[i]).abs()
+            }
+            _ => distance(rel(s), reference.at(s.t)),
+        }),
     };
     let errors: Vec<f64> = match *reference {
         Reference::Hold { .. } | Reference::SmoothStep { .. } => {
@@ -77,9 +87,19 @@ pub fn measure(reference: &Reference, origin: [f64; 2], samples: &[TrackSample])
                 .map(|s| distance(rel(s), reference.at(s.t)))
                 .collect()
         }
-        Reference::Square { start, .. }
-        | Reference::Circle { start, .. }
-        | Reference::FigureEight { start, .. } => {
+        Reference::Waypoints(ref path) => {
+            // Cross-track: distance to the nearest leg, from leaving the start to the end.
+            samples
+                .iter()
+                .filter(|s| s.t >= reference.start() && s.t <= reference.end())
+                .map(|s| {
+                    path.legs()
+                        .map(|(a, b)| distance_to_segment(rel(s), a, b))
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect()
+        }
+        Reference::Circle { start, .. } | Reference::FigureEight { start, .. } => {
             // Cross-track: distance to the path, sampled finely over one lap.
             let end = reference.end();
             let path: Vec<[f64; 2]> = (0..=2000)
@@ -134,9 +154,9 @@ pub fn measure(reference: &Reference, origin: [f64; 2], samples: &[TrackSample])
             });
             report.overshoot_percent = Some((100.0 * (peak - 1.0)).max(0.0));
         }
-        Reference::Square { side, .. } => {
-            report.kind = "square".into();
-            report.distance_m = side;
+        Reference::Waypoints(ref path) => {
+            report.kind = "waypoints".into();
+            report.distance_m = path.length();
         }
         Reference::Circle { radius, .. } => {
             report.kind = "circle".into();

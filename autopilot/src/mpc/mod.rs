@@ -16,6 +16,7 @@
 pub mod active_set;
 pub mod metrics;
 pub mod reference;
+pub mod waypoints;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};

@@ -1,13 +1,18 @@
 //! References for TRACK, in vehicle time: hold, the paper's smooth step (a step with a
-//! sinusoidal transition), a square of waypoints at a speed limit with a dwell at each corner,
-//! a circle and a figure-eight. Both planes at once.
+//! sinusoidal transition), waypoint paths at a speed limit with a dwell at each waypoint (a
+//! square is one), a circle and a figure-eight. Both planes at once.
 
 use std::f64::consts::PI;
 
 use hal::Plane;
 
+use super::waypoints::WaypointPath;
+
 /// A reference path; times are vehicle seconds, positions metres from the TRACK origin.
 #[derive(Debug, Clone, Copy, PartialEq)]
+// A waypoint path is stored inline (fixed capacity, about 0.5 KB) rather than boxed: the core
+// copies the commanded reference, and a box would allocate in the control tick.
+#[allow(clippy::large_enum_variant)]
 pub enum Reference {
     /// Stay at a point.
     Hold {
@@ -27,19 +32,8 @@ pub enum Reference {
         /// How long it takes, s.
         duration: f64,
     },
-    /// A square of side `side` from `from`, counter-clockwise, at `speed`, dwelling at corners.
-    Square {
-        /// First corner (x, y).
-        from: [f64; 2],
-        /// Side, m.
-        side: f64,
-        /// Speed along the sides, m/s.
-        speed: f64,
-        /// Dwell at each corner, s.
-        dwell: f64,
-        /// When it starts, s.
-        start: f64,
-    },
+    /// Straight legs through waypoints at a speed limit, dwelling at each, then holding.
+    Waypoints(WaypointPath),
     /// A circle through `from` (its leftmost point), counter-clockwise.
     Circle {
         /// Start point (x, y).
@@ -91,27 +85,7 @@ impl Reference {
                 p[axis.index()] += distance * smooth_step((t - start) / duration);
                 p
             }
-            Reference::Square {
-                from,
-                side,
-                speed,
-                dwell,
-                start,
-            } => {
-                let leg = side / speed;
-                let cycle = 4.0 * (leg + dwell);
-                let corners = [[0.0, 0.0], [side, 0.0], [side, side], [0.0, side]];
-                let tau = (t - start).max(0.0) % cycle;
-                let k = (tau / (leg + dwell)) as usize % 4;
-                let into = tau - k as f64 * (leg + dwell);
-                let a = corners[k];
-                let b = corners[(k + 1) % 4];
-                let s = (into / leg).min(1.0);
-                [
-                    from[0] + a[0] + s * (b[0] - a[0]),
-                    from[1] + a[1] + s * (b[1] - a[1]),
-                ]
-            }
+            Reference::Waypoints(ref path) => path.at(t),
             Reference::Circle {
                 from,
                 radius,
@@ -139,20 +113,26 @@ impl Reference {
         }
     }
 
-    /// When the path has reached its end (steps and one lap of the closed curves), s.
+    /// When the path starts moving, s (hold: 0).
+    pub fn start(&self) -> f64 {
+        match *self {
+            Reference::Hold { .. } => 0.0,
+            Reference::Waypoints(ref path) => path.start(),
+            Reference::SmoothStep { start, .. }
+            | Reference::Circle { start, .. }
+            | Reference::FigureEight { start, .. } => start,
+        }
+    }
+
+    /// When the path has reached its end (steps, the last waypoint's dwell, one lap of the
+    /// closed curves), s.
     pub fn end(&self) -> f64 {
         match *self {
             Reference::Hold { .. } => 0.0,
             Reference::SmoothStep {
                 start, duration, ..
             } => start + duration,
-            Reference::Square {
-                side,
-                speed,
-                dwell,
-                start,
-                ..
-            } => start + 4.0 * (side / speed + dwell),
+            Reference::Waypoints(ref path) => path.end(),
             Reference::Circle { period, start, .. }
             | Reference::FigureEight { period, start, .. } => start + period,
         }
@@ -178,20 +158,28 @@ mod tests {
     }
 
     #[test]
-    fn the_square_visits_its_corners() {
-        let r = Reference::Square {
-            from: [0.0, 0.0],
-            side: 1.0,
-            speed: 0.1,
-            dwell: 1.0,
-            start: 0.0,
-        };
-        let c = r.at(10.5);
-        assert!((c[0] - 1.0).abs() < 1e-9 && c[1].abs() < 1e-9, "{c:?}");
-        let c = r.at(21.5);
-        assert!(
-            (c[0] - 1.0).abs() < 1e-9 && (c[1] - 1.0).abs() < 1e-9,
-            "{c:?}"
-        );
+    fn closed_curves_start_where_the_vehicle_is_and_close() {
+        for r in [
+            Reference::Circle {
+                from: [0.2, -0.1],
+                radius: 0.5,
+                period: 30.0,
+                start: 1.0,
+            },
+            Reference::FigureEight {
+                from: [0.2, -0.1],
+                size: 0.5,
+                period: 30.0,
+                start: 1.0,
+            },
+        ] {
+            for t in [0.0, 1.0, r.end()] {
+                let p = r.at(t);
+                assert!(
+                    (p[0] - 0.2).abs() < 1e-9 && (p[1] + 0.1).abs() < 1e-9,
+                    "{r:?} {t}"
+                );
+            }
+        }
     }
 }
