@@ -127,6 +127,8 @@ pub struct Telemetry {
     pub inner_integral: [f64; 2],
     /// The MPC's raw input per plane (held between solves), steps/s.
     pub mpc_raw: [f64; 2],
+    /// The MPC's input after the Butterworth low-pass (what is added to the LQR), steps/s.
+    pub mpc_filtered: [f64; 2],
     /// The position reference now, per plane, m.
     pub reference: [f64; 2],
 }
@@ -177,6 +179,7 @@ struct Tracking {
     reference: Reference,
     origin: [f64; 2],
     raw: [f64; 2],
+    filtered: [f64; 2],
     filters: [Butterworth2; 2],
     tick: u64,
     horizon_refs: [Vec<f64>; 2],
@@ -242,6 +245,7 @@ impl Core {
                 reference: Reference::Hold { at: [0.0; 2] },
                 origin: [0.0; 2],
                 raw: [0.0; 2],
+                filtered: [0.0; 2],
                 filters: [Butterworth2::new(1.0, 200.0); 2],
                 tick: 0,
                 horizon_refs: [Vec::new(), Vec::new()],
@@ -374,6 +378,7 @@ impl Core {
                 t.origin = self.position_ref;
                 t.reference = Reference::Hold { at: [0.0; 2] };
                 t.raw = [0.0; 2];
+                t.filtered = [0.0; 2];
                 let fc = self.params.get(P::MPC_LPF_HZ);
                 t.filters = [Butterworth2::new(fc, 1.0 / self.gains.period); 2];
                 t.tick = 0;
@@ -679,6 +684,7 @@ impl Core {
             }
             out[i] = tr.filters[i].update(tr.raw[i]);
         }
+        tr.filtered = out;
         tr.tick += 1;
         out
     }
@@ -704,7 +710,16 @@ impl Core {
                 self.balance[0].status().error,
                 self.balance[1].status().error,
             ],
-            mpc_raw: self.tracking.raw,
+            mpc_raw: if self.mode == Mode::Track {
+                self.tracking.raw
+            } else {
+                [0.0; 2]
+            },
+            mpc_filtered: if self.mode == Mode::Track {
+                self.tracking.filtered
+            } else {
+                [0.0; 2]
+            },
             reference: if self.mode == Mode::Track {
                 let p = self.tracking.reference.at(frame.time_us as f64 * 1e-6);
                 [

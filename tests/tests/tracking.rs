@@ -77,6 +77,20 @@ fn truth_track(
     seconds: f64,
     fail: bool,
 ) -> (autopilot::runtime::RunSummary, Vec<MotorCommand>) {
+    let (summary, commands, _) = truth_track_observed(reference, seconds, fail);
+    (summary, commands)
+}
+
+/// As `truth_track`, with every tick's telemetry.
+fn truth_track_observed(
+    reference: Reference,
+    seconds: f64,
+    fail: bool,
+) -> (
+    autopilot::runtime::RunSummary,
+    Vec<MotorCommand>,
+    Vec<autopilot::Telemetry>,
+) {
     struct Recording {
         inner: SimBoard,
         commands: Vec<MotorCommand>,
@@ -121,8 +135,55 @@ fn truth_track(
         ],
         ..tests::hold_in(Mode::Balance, seconds)
     };
-    let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
-    (summary, board.commands)
+    let mut telemetry = Vec::new();
+    let summary = run(&mut board, &mut core, &config, None, |out, _| {
+        telemetry.push(out.telemetry)
+    })
+    .unwrap();
+    (summary, board.commands, telemetry)
+}
+
+#[test]
+fn the_raw_and_the_filtered_mpc_input_are_both_in_the_telemetry() {
+    let step = Reference::SmoothStep {
+        axis: Plane::Y,
+        from: [0.0; 2],
+        distance: 0.2,
+        start: 3.0,
+        duration: 3.0,
+    };
+    let (_, _, telemetry) = truth_track_observed(step, 12.0, false);
+    let tracking: Vec<_> = telemetry.iter().filter(|t| t.mode == Mode::Track).collect();
+    assert!(tracking.len() > 1000);
+    // Outside TRACK both are zero.
+    assert!(
+        telemetry
+            .iter()
+            .filter(|t| t.mode != Mode::Track)
+            .all(|t| t.mpc_raw == [0.0; 2] && t.mpc_filtered == [0.0; 2])
+    );
+    let raw: Vec<f64> = tracking.iter().map(|t| t.mpc_raw[1]).collect();
+    let filtered: Vec<f64> = tracking.iter().map(|t| t.mpc_filtered[1]).collect();
+    // The raw input is held for 20 ticks and jumps; the filtered one is smooth (1 Hz) and lags.
+    let jump = |v: &[f64]| {
+        v.windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .fold(0.0, f64::max)
+    };
+    let peak = raw.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(peak > 1.0, "the step needs the MPC: peak {peak}");
+    assert!(
+        jump(&filtered) < 0.1 * jump(&raw),
+        "{} vs {}",
+        jump(&filtered),
+        jump(&raw)
+    );
+    assert!(
+        filtered
+            .iter()
+            .zip(&raw)
+            .any(|(f, r)| (f - r).abs() > 0.1 * peak)
+    );
 }
 
 #[test]
