@@ -14,7 +14,7 @@ fn experiment() -> Experiment {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../target/identify-bench-experiment.json");
     let mut board = SimBoard::new(Plant::new(PlantParams::default(), 1));
-    let mut core = Core::new(Params::default(), 45f64.to_radians());
+    let mut core = Core::new(Params::default());
     let config = record_identify_config([false, true], path.clone(), &Params::default());
     run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
     Experiment::load(&path).unwrap()

@@ -11,7 +11,7 @@ fn recorded_core(mode: Mode) -> (Core, Vec<SensorFrame>) {
     let lin = plant.linearize();
     let model = PlanarModel::from_ab(&lin.a, &lin.b);
     let mut board = SimBoard::new(plant);
-    let mut core = Core::new(Params::default(), 45f64.to_radians());
+    let mut core = Core::new(Params::default());
     install_model(&mut core, [model, model], ModelSource::Truth).unwrap();
     let mut frames = Vec::new();
     for k in 0..4000 {

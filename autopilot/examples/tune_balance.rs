@@ -9,13 +9,14 @@ use hal::{Plant, PlantParams, SimBoard};
 fn trial(set: &[(P, f64)], seconds: f64) -> (bool, f64, f64) {
     let mut plant_params = PlantParams::default();
     plant_params.sim.hold_tilt_deg = [3.0, -2.0];
-    let alpha = plant_params.wheel.latitude_deg.to_radians();
+    let latitude = plant_params.wheel.latitude_deg;
     let mut board = SimBoard::new(Plant::new(plant_params, 7));
     let mut params = Params::default();
     for (p, v) in set {
         params.set(*p, *v).unwrap();
     }
-    let mut core = Core::new(params, alpha);
+    params.set(P::WHEEL_LAT_DEG, latitude).unwrap();
+    let mut core = Core::new(params);
     let config = RunConfig {
         duration: seconds,
         speed: Speed::Max,

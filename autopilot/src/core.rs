@@ -220,12 +220,12 @@ fn finite_frame(frame: &SensorFrame) -> bool {
 }
 
 impl Core {
-    /// A core with parameters, disarmed.
-    pub fn new(params: Params, wheel_latitude: f64) -> Self {
+    /// A core with parameters, disarmed. The wheel geometry is `WHEEL_LAT_DEG`.
+    pub fn new(params: Params) -> Self {
         Self {
             gains: Gains::new(&params),
+            kinematics: Kinematics::new(params.get(P::WHEEL_LAT_DEG).to_radians()),
             params,
-            kinematics: Kinematics::new(wheel_latitude),
             conditioner: Conditioner::default(),
             balance: Default::default(),
             feedback: Default::default(),
@@ -464,10 +464,16 @@ impl Core {
                 self.set_mode(mode, events);
             }
             Command::SetParam(p, value) => {
+                if p == P::WHEEL_LAT_DEG && self.armed {
+                    return refuse(events, "the wheel geometry can only change while disarmed");
+                }
                 if let Err(_e) = self.params.set(p, value) {
                     return refuse(events, "value out of the parameter's range");
                 }
                 self.gains = Gains::new(&self.params);
+                if p == P::WHEEL_LAT_DEG {
+                    self.kinematics = Kinematics::new(value.to_radians());
+                }
                 if p.shapes_design() {
                     events.push(Event::RedesignNeeded);
                 }

@@ -224,7 +224,7 @@ fn main() -> Result<()> {
                 Some(path) => Params::load(path)?,
                 None => Params::default(),
             };
-            let mut core = Core::new(params, 45f64.to_radians());
+            let mut core = Core::new(params);
             let mut schedule = Vec::new();
             if let Some(with) = balance {
                 schedule.push(Scheduled {

@@ -72,6 +72,7 @@ macro_rules! declare_params {
 declare_params! {
     // Signal conditioning.
     BALL_RADIUS = "BALL_RADIUS", "m", [0.01, 1.0], 0.1085, "Radius of the ball.";
+    WHEEL_LAT_DEG = "WHEEL_LAT_DEG", "deg", [5.0, 85.0], 45.0, "Latitude at which the omniwheels touch the ball (the paper's alpha): the motor distribution matrix. Set only while disarmed.";
     TRK_CPI = "TRK_CPI", "counts/in", [10.0, 50000.0], 400.0, "Trackball resolution.";
     CAL_TILT_X = "CAL_TILT_X", "deg", [-10.0, 10.0], 0.0, "Tilt x offset subtracted from the IMU (level calibration).";
     CAL_TILT_Y = "CAL_TILT_Y", "deg", [-10.0, 10.0], 0.0, "Tilt y offset subtracted from the IMU (level calibration).";

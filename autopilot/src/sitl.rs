@@ -365,14 +365,15 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
         plant_params.sim.hold_tilt_deg = tilt;
         plant_params.validate("--initial-tilt")?;
     }
-    let params = match &options.params {
+    let mut params = match &options.params {
         Some(path) => Params::load(path)?,
         None => Params::default(),
     };
-    let alpha = plant_params.wheel.latitude_deg.to_radians();
+    // The simulated robot's geometry is known: the plant file's wheel latitude is the autopilot's.
+    params.set(P::WHEEL_LAT_DEG, plant_params.wheel.latitude_deg)?;
     let plant = Plant::new(plant_params, options.seed);
     let truth = plant.linearize();
-    let mut core = Core::new(params, alpha);
+    let mut core = Core::new(params);
     let duration = options
         .duration
         .unwrap_or(options.scenario.default_duration(core.params()));

@@ -34,7 +34,7 @@ pub fn truth_model(plant: &Plant) -> PlanarModel {
 
 /// A core with default parameters for the default plant.
 pub fn core() -> Core {
-    Core::new(Params::default(), 45f64.to_radians())
+    Core::new(Params::default())
 }
 
 /// A core with LQR designed on a model in both planes.

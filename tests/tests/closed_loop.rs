@@ -111,3 +111,73 @@ fn lqr_holds_120_s_through_the_emulated_microcontroller() {
         assert!(summary.max_abs_position[plane.index()] < 0.10);
     }
 }
+
+#[test]
+fn the_wheel_latitude_parameter_sets_the_motor_distribution() {
+    use autopilot::{Command, Event, P, Params};
+    use hal::{Kinematics, PlantParams};
+    // A robot whose wheels touch the ball at 30 deg of latitude, not the paper's 45.
+    let mut plant_params = PlantParams::default();
+    plant_params.wheel.latitude_deg = 30.0;
+    plant_params.sim.hold_tilt_deg = TILT;
+    let plant = hal::Plant::new(plant_params, 21);
+    let mut params = Params::default();
+    params.set(P::WHEEL_LAT_DEG, 30.0).unwrap();
+    let mut core = autopilot::Core::new(params);
+    autopilot::runtime::install_model(
+        &mut core,
+        [truth_model(&plant); 2],
+        autopilot::ModelSource::Truth,
+    )
+    .unwrap();
+    let mut board = SimBoard::new(plant);
+    let (at_30, at_45) = (
+        Kinematics::new(30f64.to_radians()),
+        Kinematics::new(45f64.to_radians()),
+    );
+    let mut checked = 0;
+    let summary = autopilot::runtime::run(
+        &mut board,
+        &mut core,
+        &hold_in(Mode::Lqr, 20.0),
+        None,
+        |out, _| {
+            if !out.telemetry.armed {
+                return;
+            }
+            let planar = at_30.planar(out.motor.step_rate);
+            let t = &out.telemetry;
+            assert!(
+                (planar.x - t.planar[0]).abs() < 1e-9 && (planar.y - t.planar[1]).abs() < 1e-9,
+                "{planar:?} vs {:?}",
+                t.planar
+            );
+            assert!((planar.yaw - t.yaw_command).abs() < 1e-9);
+            if t.planar[0].abs() > 1.0 {
+                // Read with the paper's geometry, the same motors mean another command.
+                assert!((at_45.planar(out.motor.step_rate).x - t.planar[0]).abs() > 0.1);
+                checked += 1;
+            }
+        },
+    )
+    .unwrap();
+    assert!(checked > 100, "only {checked} ticks with a planar command");
+    assert!(!summary.fallen && summary.tilt_deg.max_abs() < 1.0);
+    // Armed, the geometry cannot change; disarmed, it can.
+    let frame = board.read_frame().unwrap();
+    let out = core.tick(&frame, &[Command::SetParam(P::WHEEL_LAT_DEG, 45.0)]);
+    assert!(
+        out.events
+            .iter()
+            .any(|e| matches!(e, Event::Refused(_, why) if why.contains("disarmed"))),
+        "{:?}",
+        out.events
+    );
+    assert_eq!(core.params().get(P::WHEEL_LAT_DEG), 30.0);
+    board.write_command(&out.motor).unwrap();
+    let frame = board.read_frame().unwrap();
+    core.tick(&frame, &[Command::Disarm]);
+    let frame = board.read_frame().unwrap();
+    core.tick(&frame, &[Command::SetParam(P::WHEEL_LAT_DEG, 45.0)]);
+    assert_eq!(core.params().get(P::WHEEL_LAT_DEG), 45.0);
+}
