@@ -10,7 +10,7 @@ use link::{FrameReader, FrameStats, FrameWriter, Transport};
 
 use crate::dialect::MavMessage;
 use crate::wire::{self, BOARD_COMPONENT, SYSTEM_ID};
-use crate::{MotorCommand, Plane, Plant};
+use crate::{LatencyHistogram, MotorCommand, Plane, Plant};
 
 /// How the emulator keeps time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,8 +32,10 @@ pub struct EmulatorReport {
     pub frames_sent: u64,
     /// Motor commands received.
     pub commands: u64,
-    /// Frames that were not answered before the next one was due.
+    /// Frames sent but not answered before the next one was due (real-time pacing).
     pub unanswered: u64,
+    /// From sending a frame to receiving its answer (real-time pacing; the first answer only).
+    pub answer_latency: LatencyHistogram,
     /// Frames whose sending failed (a full pty buffer with nobody reading, say).
     pub send_failures: u64,
     /// The reader's counters.
@@ -83,13 +85,20 @@ impl Emulator {
         &self.plant
     }
 
-    fn send_frame(&mut self) {
+    /// Sends the plant's frame; whether it went out.
+    fn send_frame(&mut self) -> bool {
         self.watch_tilt();
         let frame = self.plant.frame();
         let bytes = self.writer.encode(&wire::sensor_message(&frame));
         match self.transport.send(bytes) {
-            Ok(()) => self.report.frames_sent += 1,
-            Err(_) => self.report.send_failures += 1,
+            Ok(()) => {
+                self.report.frames_sent += 1;
+                true
+            }
+            Err(_) => {
+                self.report.send_failures += 1;
+                false
+            }
         }
     }
 
@@ -140,7 +149,7 @@ impl Emulator {
         let period = Duration::from_secs_f64(self.plant.params().frame_period());
         let start = Instant::now();
         let mut next_due = start;
-        self.send_frame();
+        let mut delivered = self.send_frame();
         let mut sent_at = Instant::now();
         let mut answered = false;
         while !stop.load(Ordering::Relaxed) {
@@ -165,20 +174,28 @@ impl Emulator {
                     next_due += period;
                     loop {
                         let now = Instant::now();
-                        if now >= next_due {
-                            break;
-                        }
-                        if let Some(command) = self.receive(next_due - now)? {
+                        // Once more without waiting when the time is up: an answer already in
+                        // the buffer is in time, however late this thread woke.
+                        let wait = next_due.saturating_duration_since(now);
+                        if let Some(command) = self.receive(wait)? {
                             self.plant.command(&command);
+                            if !answered {
+                                let us = sent_at.elapsed().as_secs_f64() * 1e6;
+                                self.report.answer_latency.record(us);
+                            }
                             answered = true;
                         }
+                        if wait.is_zero() || Instant::now() >= next_due {
+                            break;
+                        }
                     }
-                    if !answered {
+                    if delivered && !answered {
                         self.report.unanswered += 1;
                     }
                     answered = false;
                     self.plant.step();
-                    self.send_frame();
+                    delivered = self.send_frame();
+                    sent_at = Instant::now();
                 }
             }
         }

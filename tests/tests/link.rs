@@ -207,3 +207,30 @@ fn a_missing_serial_device_is_named() {
         .to_string();
     assert!(err.contains("/dev/nonexistent"), "{err}");
 }
+
+#[test]
+fn the_real_time_emulator_measures_answers_and_ignores_frames_nobody_could_receive() {
+    use hal::{Board, MavlinkBoard, Pacing};
+    let (board_end, autopilot_end) = tests::pty_pair();
+    let emulator =
+        tests::EmulatorThread::start(tests::plant_at([0.0; 2], 3), board_end, Pacing::RealTime);
+    let mut board = MavlinkBoard::new(Box::new(autopilot_end), Duration::from_millis(500));
+    for _ in 0..200 {
+        board.read_frame().unwrap();
+        board.write_command(&MotorCommand::default()).unwrap();
+    }
+    // The autopilot goes away; the board keeps its clock for a second more (200 frames).
+    drop(board);
+    std::thread::sleep(Duration::from_secs(1));
+    let (report, _) = emulator.finish();
+    let answered = report.answer_latency.count();
+    assert!(
+        (150..=201).contains(&answered),
+        "{answered} answers: {report:?}"
+    );
+    assert!(report.send_failures > 100, "{report:?}");
+    // Frames sent after the end closed are not waiting for an answer. (Bounds this loose
+    // because real time on a loaded machine may delay some answers past the next frame.)
+    assert!(report.unanswered < 60, "{} unanswered", report.unanswered);
+    assert!(report.answer_latency.quantile_us(0.5).unwrap() < 5_000.0);
+}

@@ -82,12 +82,24 @@ fn main() -> Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let report = emulator.run(&stop, frames)?;
     eprintln!(
-        "ballbot-hal-sim: {} frames sent, {} commands, {} unanswered, {} bad frames, fallen: {}",
+        "ballbot-hal-sim: {} frames sent ({} could not be: nobody on the link), {} commands, \
+         {} frames unanswered in time, {} bad frames, fallen: {}",
         report.frames_sent,
+        report.send_failures,
         report.commands,
         report.unanswered,
         report.link.bad_frames(),
         report.fallen
     );
+    let latency = &report.answer_latency;
+    if let (Some(p50), Some(p99)) = (latency.quantile_us(0.5), latency.quantile_us(0.99)) {
+        eprintln!(
+            "  answer latency (frame sent to command received): median {p50:.0} us, p99 {p99:.0} us, \
+             max {:.0} us, {} of {} over 1 ms",
+            latency.max_us(),
+            latency.above_us(1000.0),
+            latency.count()
+        );
+    }
     Ok(())
 }
