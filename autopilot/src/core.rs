@@ -479,6 +479,17 @@ impl Core {
                 }
             }
             Command::SetReference(reference) => {
+                if self.mode != Mode::Track {
+                    // Entering TRACK starts with a hold, so a reference kept from before would be
+                    // dropped there: say so now instead.
+                    return refuse(
+                        events,
+                        "references are followed in TRACK: switch to TRACK first (it holds position)",
+                    );
+                }
+                if let Some(problem) = reference.problem() {
+                    return refuse(events, problem);
+                }
                 self.tracking.reference = reference;
             }
             Command::SetPositionRef(plane, pos) => {

@@ -254,3 +254,85 @@ fn bad_track_specs_are_refused_with_the_forms_that_work() {
         TrackSpec::SmoothStep(Plane::Y, 0.2)
     );
 }
+
+#[test]
+fn a_reference_is_refused_outside_track_and_when_it_is_not_a_path() {
+    use autopilot::Event;
+    let plant = tests::plant_at([0.0; 2], 6);
+    let mut core = tests::lqr_core(tests::truth_model(&plant));
+    let mut board = SimBoard::new(plant);
+    let step = Reference::SmoothStep {
+        axis: Plane::Y,
+        from: [0.0; 2],
+        distance: 0.2,
+        start: 3.0,
+        duration: 3.0,
+    };
+    let mut tick = |core: &mut autopilot::Core, commands: &[Command]| {
+        let frame = board.read_frame().unwrap();
+        let out = core.tick(&frame, commands);
+        board.write_command(&out.motor).unwrap();
+        out.events
+            .iter()
+            .find_map(|e| match e {
+                Event::Refused(_, why) => Some(why.to_string()),
+                _ => None,
+            })
+            .unwrap_or_default()
+    };
+    for _ in 0..40 {
+        tick(&mut core, &[]);
+    }
+    assert_eq!(
+        tick(&mut core, &[Command::Arm, Command::SetMode(Mode::Lqr)]),
+        ""
+    );
+    let why = tick(&mut core, &[Command::SetReference(step)]);
+    assert!(why.contains("switch to TRACK first"), "{why}");
+    assert_eq!(tick(&mut core, &[Command::SetMode(Mode::Track)]), "");
+    assert_eq!(core.reference(), Reference::Hold { at: [0.0; 2] });
+    let bad = [
+        (
+            Reference::SmoothStep {
+                axis: Plane::Y,
+                from: [0.0; 2],
+                distance: f64::NAN,
+                start: 3.0,
+                duration: 3.0,
+            },
+            "finite",
+        ),
+        (
+            Reference::SmoothStep {
+                axis: Plane::Y,
+                from: [0.0; 2],
+                distance: 0.2,
+                start: 3.0,
+                duration: 0.0,
+            },
+            "more than 0 s",
+        ),
+        (
+            Reference::Circle {
+                from: [0.0; 2],
+                radius: -1.0,
+                period: 30.0,
+                start: 0.0,
+            },
+            "above 0",
+        ),
+        (
+            Reference::Hold {
+                at: [f64::INFINITY, 0.0],
+            },
+            "finite",
+        ),
+    ];
+    for (reference, needle) in bad {
+        let why = tick(&mut core, &[Command::SetReference(reference)]);
+        assert!(why.contains(needle), "{reference:?}: {why}");
+        assert_eq!(core.reference(), Reference::Hold { at: [0.0; 2] }, "kept");
+    }
+    assert_eq!(tick(&mut core, &[Command::SetReference(step)]), "");
+    assert_eq!(core.reference(), step);
+}

@@ -113,6 +113,58 @@ impl Reference {
         }
     }
 
+    /// What makes this reference unusable, if anything: a number that is not finite, a
+    /// duration or size that is not positive, a point farther than 100 m. (A waypoint path is
+    /// checked when it is built.)
+    pub fn problem(&self) -> Option<&'static str> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        let near = |p: [f64; 2]| p[0].hypot(p[1]) <= 100.0;
+        match *self {
+            Reference::Hold { at } => (!(finite(&at) && near(at)))
+                .then_some("the hold point must be finite and within 100 m"),
+            Reference::SmoothStep {
+                from,
+                distance,
+                start,
+                duration,
+                ..
+            } => {
+                if !finite(&[from[0], from[1], distance, start, duration]) {
+                    Some("the step's numbers must be finite")
+                } else if duration <= 0.0 {
+                    Some("the step's transition must last more than 0 s")
+                } else if !near(from) || distance.abs() > 100.0 {
+                    Some("the step must stay within 100 m")
+                } else {
+                    None
+                }
+            }
+            Reference::Waypoints(_) => None,
+            Reference::Circle {
+                from,
+                radius: size,
+                period,
+                start,
+            }
+            | Reference::FigureEight {
+                from,
+                size,
+                period,
+                start,
+            } => {
+                if !finite(&[from[0], from[1], size, period, start]) {
+                    Some("the curve's numbers must be finite")
+                } else if size <= 0.0 || period <= 0.0 {
+                    Some("the curve's size and period must be above 0")
+                } else if !near(from) || size > 100.0 {
+                    Some("the curve must stay within 100 m")
+                } else {
+                    None
+                }
+            }
+        }
+    }
+
     /// When the path starts moving, s (hold: 0).
     pub fn start(&self) -> f64 {
         match *self {
