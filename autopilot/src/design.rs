@@ -102,7 +102,31 @@ pub fn params_model(params: &Params, plane: hal::Plane) -> Option<PlanarModel> {
     if params.get(P::MDL_USE) < 0.5 {
         return None;
     }
-    let ids = match plane {
+    let model = PlanarModel::new(model_ids(plane).map(|p| params.get(p)));
+    model.is_usable().then_some(model)
+}
+
+/// Puts a plane's `p1..p8` into the `MDL_*` parameters and sets `MDL_USE`, so the next run uses
+/// the model without identifying again.
+///
+/// # Errors
+/// A value outside its parameter's range; `params` is then unchanged.
+pub fn store_model(
+    params: &mut Params,
+    plane: hal::Plane,
+    p: &[f64; 8],
+) -> Result<(), crate::ParamError> {
+    let mut next = params.clone();
+    for (id, value) in model_ids(plane).iter().zip(p) {
+        next.set(*id, *value)?;
+    }
+    next.set(P::MDL_USE, 1.0)?;
+    *params = next;
+    Ok(())
+}
+
+fn model_ids(plane: hal::Plane) -> [P; 8] {
+    match plane {
         hal::Plane::X => [
             P::MDL_X_P1,
             P::MDL_X_P2,
@@ -123,9 +147,7 @@ pub fn params_model(params: &Params, plane: hal::Plane) -> Option<PlanarModel> {
             P::MDL_Y_P7,
             P::MDL_Y_P8,
         ],
-    };
-    let model = PlanarModel::new(ids.map(|p| params.get(p)));
-    model.is_usable().then_some(model)
+    }
 }
 
 #[cfg(test)]

@@ -17,6 +17,8 @@ pub mod mpc;
 pub mod params;
 pub mod report;
 pub mod runtime;
+pub mod saved_model;
+pub mod scenario;
 pub mod sitl;
 pub mod stats;
 

@@ -9,10 +9,10 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use autopilot::identify::experiment::Experiment;
 use autopilot::identify::{IdentifySettings, identify_plane};
-use autopilot::report::{LqrReport, Report};
-use autopilot::runtime::{RunConfig, Scheduled, Speed, install_model, run};
-use autopilot::sitl::{ARM_AT, Scenario, SitlOptions, TrackSpec, run_sitl};
-use autopilot::{Command, Core, Mode, ModelSource, Params, design::params_model};
+use autopilot::report::Report;
+use autopilot::runtime::{IdentifyConfig, RunConfig, Speed, install_model, run};
+use autopilot::sitl::{Scenario, SitlOptions, TrackSpec};
+use autopilot::{Core, Mode, ModelSource, Params, design::params_model};
 use clap::{Parser, Subcommand, ValueEnum};
 use hal::{MavlinkBoard, Plane};
 
@@ -93,16 +93,37 @@ enum Cmd {
         /// Write the JSON run report here.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// After an accepted identification, write the parameters with the model (MDL_USE = 1,
+        /// MDL_*) to this file: `--params FILE` then skips identifying that plane.
+        #[arg(long)]
+        save_model: Option<PathBuf>,
     },
-    /// Run against a board: the robot's microcontroller or the emulated one.
+    /// Run against a board: the robot's microcontroller or the emulated one. With no scenario
+    /// flag it stays disarmed.
     Run {
         /// The board: serial:/dev/ttyACM0:921600 or udp:HOST:PORT.
         #[arg(long)]
         hal: String,
         /// Arm and hold in BALANCE (pid) or in LQR (lqr, needs MDL_USE and the MDL_* model).
-        #[arg(long, value_enum)]
+        #[arg(long, value_enum, conflicts_with_all = ["identify", "track", "pipeline"])]
         balance: Option<BalanceWith>,
-        /// Seconds to run (until interrupted if absent).
+        /// Balance, excite x, y or both, identify, switch to LQR if accepted, hold 30 s.
+        #[arg(long, value_enum, conflicts_with_all = ["track", "pipeline"])]
+        identify: Option<IdentifyPlanes>,
+        /// Balance, identify the planes the path needs (unless --params has their model), LQR,
+        /// then TRACK the path (the forms of `ballbot sitl --track`).
+        #[arg(long, conflicts_with = "pipeline")]
+        track: Option<TrackSpec>,
+        /// The paper's pipeline: balance, identify y, LQR, TRACK a 20 cm smooth step in y.
+        #[arg(long)]
+        pipeline: bool,
+        /// Write IDENTIFY's recording to this file (for `ballbot identify`).
+        #[arg(long)]
+        experiment: Option<PathBuf>,
+        /// After an accepted identification, write the parameters with the model to this file.
+        #[arg(long)]
+        save_model: Option<PathBuf>,
+        /// Seconds to run (the scenario's length with a scenario flag, else until interrupted).
         #[arg(long)]
         duration: Option<f64>,
         /// Parameter file (TOML, NAME = value).
@@ -126,6 +147,9 @@ enum Cmd {
         /// Parameter file (LQR weights, ID_FIT_MIN).
         #[arg(long)]
         params: Option<PathBuf>,
+        /// Write the parameters with the accepted model(s) to this file.
+        #[arg(long)]
+        save_model: Option<PathBuf>,
     },
     /// List the parameters (name, value, range, unit, description).
     Params {
@@ -162,6 +186,41 @@ fn write_report(report: &Report, path: Option<&PathBuf>) -> Result<()> {
     Ok(())
 }
 
+/// The scenario the shortcut flags ask for, if any.
+fn scenario_of(
+    balance: Option<BalanceWith>,
+    identify: Option<IdentifyPlanes>,
+    track: Option<TrackSpec>,
+) -> Option<Scenario> {
+    match (balance, identify, track) {
+        (Some(BalanceWith::Pid), _, _) => Some(Scenario::BalancePid),
+        (Some(BalanceWith::Lqr), _, _) => Some(Scenario::BalanceLqr),
+        (None, Some(IdentifyPlanes::X), _) => Some(Scenario::Identify([true, false])),
+        (None, Some(IdentifyPlanes::Y), _) => Some(Scenario::Identify([false, true])),
+        (None, Some(IdentifyPlanes::Both), _) => Some(Scenario::Identify([true, true])),
+        (None, None, Some(spec)) => Some(Scenario::Track(spec)),
+        (None, None, None) => None,
+    }
+}
+
+/// `--save-model`: the parameters with the accepted models, or why there are none.
+fn save_model_file(
+    path: &std::path::Path,
+    params: &Params,
+    outcomes: &[autopilot::runtime::IdentifyOutcome],
+) -> Result<()> {
+    let saved = autopilot::saved_model::save_identified(path, params, outcomes)
+        .with_context(|| format!("--save-model {}", path.display()))?;
+    let names: Vec<_> = saved.iter().map(|p| p.name()).collect();
+    println!(
+        "  model of {} saved to {} (MDL_USE = 1): run with --params {} to use it",
+        names.join(" and "),
+        path.display(),
+        path.display()
+    );
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     init_tracing(cli.verbose);
@@ -180,18 +239,12 @@ fn main() -> Result<()> {
             params,
             initial_tilt,
             report,
+            save_model,
         } => {
-            let scenario = match (idle, balance, identify) {
-                (true, _, _) => Scenario::Idle,
-                (false, Some(BalanceWith::Pid), _) => Scenario::BalancePid,
-                (false, Some(BalanceWith::Lqr), _) => Scenario::BalanceLqr,
-                (false, None, Some(IdentifyPlanes::X)) => Scenario::Identify([true, false]),
-                (false, None, Some(IdentifyPlanes::Y)) => Scenario::Identify([false, true]),
-                (false, None, Some(IdentifyPlanes::Both)) => Scenario::Identify([true, true]),
-                (false, None, None) => match track {
-                    Some(spec) => Scenario::Track(spec),
-                    None => Scenario::Pipeline,
-                },
+            let scenario = if idle {
+                Scenario::Idle
+            } else {
+                scenario_of(balance, identify, track).unwrap_or(Scenario::Pipeline)
             };
 
             let initial_tilt_deg = initial_tilt.map(|v| [v[0], v.get(1).copied().unwrap_or(0.0)]);
@@ -206,8 +259,12 @@ fn main() -> Result<()> {
                 experiment,
                 export_qps,
             };
-            let report_data = run_sitl(&options)?;
-            write_report(&report_data, report.as_ref())?;
+            let done = autopilot::sitl::run_sitl_full(&options)?;
+            let report_data = &done.report;
+            write_report(report_data, report.as_ref())?;
+            if let Some(path) = &save_model {
+                save_model_file(path, &done.params, &done.identifications)?;
+            }
             if report_data.fallen {
                 anyhow::bail!("the robot fell");
             }
@@ -215,6 +272,11 @@ fn main() -> Result<()> {
         Cmd::Run {
             hal,
             balance,
+            identify,
+            track,
+            pipeline,
+            experiment,
+            save_model,
             duration,
             params,
             report,
@@ -224,50 +286,61 @@ fn main() -> Result<()> {
                 Some(path) => Params::load(path)?,
                 None => Params::default(),
             };
+            let scenario = if pipeline {
+                Scenario::Pipeline
+            } else {
+                scenario_of(balance, identify, track).unwrap_or(Scenario::Idle)
+            };
             let mut core = Core::new(params);
-            let mut schedule = Vec::new();
-            if let Some(with) = balance {
-                schedule.push(Scheduled {
-                    t: ARM_AT,
-                    command: Command::Arm,
-                });
-                if with == BalanceWith::Lqr {
-                    let models = [Plane::X, Plane::Y].map(|p| params_model(core.params(), p));
-                    let [Some(x), Some(y)] = models else {
-                        anyhow::bail!(
-                            "--balance lqr needs a model: set MDL_USE = 1 and the MDL_X_P*/MDL_Y_P* parameters"
-                        );
-                    };
-                    install_model(&mut core, [x, y], ModelSource::Params)?;
-                    schedule.push(Scheduled {
-                        t: ARM_AT + 0.05,
-                        command: Command::SetMode(Mode::Lqr),
-                    });
-                }
+            let from_params = Plane::BOTH.map(|p| params_model(core.params(), p));
+            let known = from_params.map(|m| m.is_some());
+            if scenario == Scenario::BalanceLqr {
+                let [Some(x), Some(y)] = from_params else {
+                    anyhow::bail!(
+                        "--balance lqr needs a model: set MDL_USE = 1 and the MDL_X_P*/MDL_Y_P* parameters \
+                         (`--identify y --save-model FILE` writes them)"
+                    );
+                };
+                install_model(&mut core, [x, y], ModelSource::Params)?;
+            } else {
+                autopilot::sitl::install_known_models(&mut core, from_params)?;
+            }
+            if scenario.track().is_some()
+                && save_model.is_none()
+                && scenario.identifies(known).iter().any(|&p| p)
+            {
+                tracing::info!(
+                    "the identified model is not kept: --save-model FILE keeps it for the next run"
+                );
             }
             let timeout =
                 Duration::from_secs_f64(core.params().get(autopilot::P::FS_HAL_TO_MS) / 1000.0);
             let mut board = MavlinkBoard::open(&address, timeout.max(Duration::from_millis(20)))
                 .with_context(|| format!("cannot open the board at {address}"))?;
+            let duration = duration.unwrap_or(if scenario == Scenario::Idle {
+                f64::INFINITY
+            } else {
+                scenario.default_duration(core.params(), known)
+            });
             let config = RunConfig {
-                duration: duration.unwrap_or(f64::INFINITY),
+                duration,
                 speed: Speed::Max,
-                schedule,
+                schedule: scenario.schedule(core.params(), known),
                 stop_on_fall: false,
                 settle: 2.0,
                 give_up_after: None,
-                identify: Default::default(),
+                identify: IdentifyConfig {
+                    truth: None,
+                    then: Some(Mode::Lqr),
+                    experiment_path: experiment,
+                    // The board keeps its own clock: nothing waits for the identification.
+                    wait: false,
+                },
                 export_qps: None,
             };
             let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
-            let mut report_data = Report::from_summary(&summary, 0, "run", &address.to_string());
-            for plane in Plane::BOTH {
-                if let Some(design) = core.lqr(plane) {
-                    report_data
-                        .lqr
-                        .insert(plane.name().to_string(), LqrReport::from(design));
-                }
-            }
+            let report_data =
+                Report::of_run(&summary, &core, 0, scenario.name(), &address.to_string());
             write_report(&report_data, report.as_ref())?;
             let stats = board.stats();
             println!(
@@ -276,12 +349,16 @@ fn main() -> Result<()> {
                 stats.bad_frames(),
                 stats.skipped_bytes
             );
+            if let Some(path) = &save_model {
+                save_model_file(path, core.params(), &summary.identifications)?;
+            }
         }
         Cmd::Identify {
             experiment,
             plane,
             out,
             params,
+            save_model,
         } => {
             let params = match &params {
                 Some(path) => Params::load(path)?,
@@ -309,16 +386,19 @@ fn main() -> Result<()> {
             }
             let markdown = autopilot::identify::summary::markdown(&results, None);
             print!("{markdown}");
+            let outcomes: Vec<_> = results
+                .into_iter()
+                .map(|(plane, result)| autopilot::runtime::IdentifyOutcome { plane, result })
+                .collect();
+            if let Some(path) = &save_model {
+                save_model_file(path, &params, &outcomes)?;
+            }
             if let Some(dir) = out {
                 std::fs::create_dir_all(&dir)
                     .with_context(|| format!("cannot create {}", dir.display()))?;
-                let outcomes: Vec<_> = results
-                    .into_iter()
-                    .map(|(plane, result)| autopilot::runtime::IdentifyOutcome { plane, result })
-                    .collect();
-                let json = serde_json::to_string_pretty(&autopilot::sitl::identification_entries(
-                    &outcomes,
-                ))?;
+                let json = serde_json::to_string_pretty(
+                    &autopilot::report::identification_entries(&outcomes),
+                )?;
                 std::fs::write(dir.join("identification.json"), json)?;
                 std::fs::write(dir.join("identification.md"), markdown)?;
                 for outcome in &outcomes {

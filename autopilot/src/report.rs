@@ -6,7 +6,22 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::design::LqrDesign;
-use crate::runtime::RunSummary;
+use crate::runtime::{IdentifyOutcome, RunSummary};
+
+/// The report's `identification` entries.
+pub fn identification_entries(outcomes: &[IdentifyOutcome]) -> Vec<serde_json::Value> {
+    outcomes
+        .iter()
+        .map(|o| match &o.result {
+            Ok(id) => serde_json::to_value(id).expect("an identification serializes"),
+            Err(e) => serde_json::json!({
+                "plane": o.plane,
+                "accepted": false,
+                "reason": e.to_string(),
+            }),
+        })
+        .collect()
+}
 
 fn fmt_num(v: &serde_json::Value) -> String {
     v.as_f64().map_or("-".to_string(), |x| format!("{x:.4}"))
@@ -154,6 +169,43 @@ pub struct Report {
 }
 
 impl Report {
+    /// A run's report: the summary's figures, and what the core ended with (identifications,
+    /// tracking, MPC counts, the LQR of each plane). SITL adds the truth.
+    pub fn of_run(
+        summary: &RunSummary,
+        core: &crate::Core,
+        seed: u64,
+        mission: &str,
+        plant: &str,
+    ) -> Self {
+        let mut report = Self::from_summary(summary, seed, mission, plant);
+        report.identification = identification_entries(&summary.identifications);
+        if let Some(tracking) = &summary.tracking {
+            report
+                .tracking
+                .push(serde_json::to_value(tracking).expect("a tracking report serializes"));
+        }
+        if summary.mpc_counts.solves > 0 {
+            report.mpc = Some(serde_json::json!({
+                "solves": summary.mpc_counts.solves,
+                "failures": summary.mpc_counts.failures,
+                "constrained": summary.mpc_counts.constrained,
+                "clarabel": summary.mpc_counts.clarabel,
+                "solve_us_p50": summary.mpc_ticks.quantile(0.5),
+                "solve_us_p99": summary.mpc_ticks.quantile(0.99),
+                "timing": "wall time of the control ticks that ran an MPC solve (one or two planes)",
+            }));
+        }
+        for plane in hal::Plane::BOTH {
+            if let Some(design) = core.lqr(plane) {
+                report
+                    .lqr
+                    .insert(plane.name().to_string(), LqrReport::from(design));
+            }
+        }
+        report
+    }
+
     /// The parts a run summary fills.
     pub fn from_summary(summary: &RunSummary, seed: u64, mission: &str, plant: &str) -> Self {
         Self {

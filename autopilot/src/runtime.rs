@@ -500,6 +500,11 @@ pub fn run(
             }
         }
     }
+    if let Some(handle) = worker.take() {
+        // The run ended before the identification did (a board faster than real time): its
+        // result still belongs in the report (and `--save-model`), though nothing flew it.
+        identifications.extend(handle.join().unwrap_or_default());
+    }
     if !track_samples.is_empty() {
         tracking = Some(crate::mpc::metrics::measure(
             &core.reference(),

@@ -241,3 +241,149 @@ fn the_main_job_runs_the_pipeline_and_is_reproducible() {
     assert!(step["settle_s"].as_f64().unwrap() <= 5.0, "{step}");
     assert_eq!(a["mpc"]["failures"], 0);
 }
+
+#[test]
+fn a_saved_model_is_used_by_the_next_run_in_sitl_and_on_a_board() {
+    // Identify y and keep the model.
+    let model = temp("model.toml");
+    let out = ballbot(&[
+        "sitl",
+        "--identify",
+        "y",
+        "--seed",
+        "2",
+        "--duration",
+        "215",
+        "--save-model",
+        model.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("model of y saved"), "{stdout}");
+    let saved = std::fs::read_to_string(&model).unwrap();
+    assert!(saved.contains("MDL_USE = 1"), "{saved}");
+
+    // SITL tracks with it at once: nothing identified, the step settles.
+    let path = temp("track-with-model.json");
+    let out = ballbot(&[
+        "sitl",
+        "--track",
+        "smooth-step:y:0.2",
+        "--params",
+        model.to_str().unwrap(),
+        "--report",
+        path.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = report(&path);
+    assert_eq!(r["identification"].as_array().unwrap().len(), 0, "{r}");
+    assert!(r["sim_seconds"].as_f64().unwrap() < 40.0);
+    assert_eq!(r["final_mode"], "TRACK");
+    let settle = r["tracking"][0]["settle_s"].as_f64().expect("settled");
+    assert!(settle <= 5.0, "{settle}");
+
+    // The same against a board: the emulated microcontroller on UDP, in lockstep.
+    let (port, stop, emulator) = emulated_board(9);
+    let path = temp("board-track.json");
+    let out = ballbot(&[
+        "run",
+        "--hal",
+        &format!("udp:127.0.0.1:{port}"),
+        "--track",
+        "smooth-step:y:0.2",
+        "--params",
+        model.to_str().unwrap(),
+        "--report",
+        path.to_str().unwrap(),
+    ]);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let board = emulator.join().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = report(&path);
+    assert_eq!(r["mission"], "track");
+    assert_eq!(r["final_mode"], "TRACK", "{r}");
+    let settle = r["tracking"][0]["settle_s"]
+        .as_f64()
+        .expect("settled on the board");
+    assert!(settle <= 5.0, "{settle}");
+    assert!(!board.fallen);
+    assert_eq!(board.link.bad_frames(), 0);
+
+    // Identifying on a board and keeping the model: the board (lockstep) is faster than real
+    // time, so the identification may end after the run; it is still reported and saved.
+    let (port, stop, emulator) = emulated_board(10);
+    let board_model = temp("board-model.toml");
+    let out = ballbot(&[
+        "run",
+        "--hal",
+        &format!("udp:127.0.0.1:{port}"),
+        "--identify",
+        "y",
+        "--save-model",
+        board_model.to_str().unwrap(),
+    ]);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    emulator.join().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let saved = std::fs::read_to_string(&board_model).unwrap();
+    assert!(saved.contains("MDL_USE = 1"), "{saved}");
+
+    // Nothing to save is an error that says why.
+    let out = ballbot(&[
+        "sitl",
+        "--balance",
+        "pid",
+        "--duration",
+        "3",
+        "--save-model",
+        temp("none.toml").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no identification was accepted"), "{err}");
+}
+
+/// The emulated microcontroller on a UDP port of its own, in lockstep, in a thread: its port, the
+/// flag that stops it, and the thread (which returns the emulator's report).
+fn emulated_board(
+    seed: u64,
+) -> (
+    u16,
+    std::sync::Arc<std::sync::atomic::AtomicBool>,
+    std::thread::JoinHandle<hal::EmulatorReport>,
+) {
+    let transport = link::UdpTransport::open(&link::Address::Udp {
+        mode: link::UdpMode::In,
+        host: "127.0.0.1".into(),
+        port: 0,
+    })
+    .unwrap();
+    let port = transport.local_addr().unwrap().port();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    let emulator = std::thread::spawn(move || {
+        let plant = hal::Plant::new(hal::PlantParams::default(), seed);
+        let pacing = hal::Pacing::Lockstep {
+            stall: std::time::Duration::from_millis(100),
+        };
+        let mut emulator = hal::Emulator::new(plant, Box::new(transport), pacing);
+        emulator.run(&flag, None).unwrap()
+    });
+    (port, stop, emulator)
+}
