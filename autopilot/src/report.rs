@@ -36,6 +36,11 @@ pub struct BalanceReport {
     pub rms_tilt_deg: f64,
     /// Largest position excursion from the hold point in LQR, per plane, m.
     pub max_abs_position_m: [f64; 2],
+    /// Largest |tilt| outside IDENTIFY (whose excitation tilts on purpose) and the settling
+    /// time after it, deg.
+    pub unexcited_max_abs_tilt_deg: f64,
+    /// RMS tilt outside IDENTIFY, deg.
+    pub unexcited_rms_tilt_deg: f64,
 }
 
 /// The plant's linearization of a plane.
@@ -223,6 +228,8 @@ impl Report {
                 max_abs_tilt_deg: summary.tilt_deg.max_abs(),
                 rms_tilt_deg: summary.tilt_deg.rms(),
                 max_abs_position_m: summary.max_abs_position,
+                unexcited_max_abs_tilt_deg: summary.tilt_unexcited_deg.max_abs(),
+                unexcited_rms_tilt_deg: summary.tilt_unexcited_deg.rms(),
             },
             truth: None,
             identification: Vec::new(),
@@ -265,9 +272,16 @@ impl Report {
             self.mission, self.sim_seconds, self.wall_seconds, self.realtime_factor, self.seed
         ));
         out.push_str(&format!(
-            "  final mode {}, fallen: {}, tilt after settling: max {:.3} deg, rms {:.3} deg\n",
+            "  final mode {}, fallen: {}, tilt after settling: max {:.3} deg, rms {:.3} deg",
             self.final_mode, self.fallen, self.balance.max_abs_tilt_deg, self.balance.rms_tilt_deg
         ));
+        if !self.identification.is_empty() {
+            out.push_str(&format!(
+                " (outside IDENTIFY and 2 s after: max {:.3} deg, rms {:.3} deg)",
+                self.balance.unexcited_max_abs_tilt_deg, self.balance.unexcited_rms_tilt_deg
+            ));
+        }
+        out.push('\n');
         for id in &self.identification {
             let fit = &id["fit_percent"];
             out.push_str(&format!(

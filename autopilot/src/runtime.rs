@@ -123,6 +123,9 @@ pub struct RunSummary {
     pub motor_command_hash: String,
     /// |tilt| after settling (true tilt in SITL, measured otherwise), deg.
     pub tilt_deg: Magnitude,
+    /// The same outside IDENTIFY (whose excitation tilts the body on purpose) and the settling
+    /// time after it, deg.
+    pub tilt_unexcited_deg: Magnitude,
     /// Largest ball position excursion from where LQR started holding, per plane, m.
     pub max_abs_position: [f64; 2],
     /// Tick timing.
@@ -288,6 +291,9 @@ pub fn run(
     let mut hash = CommandHash::default();
     let mut tick = TickTimes::new(1000.0);
     let mut tilt = Magnitude::default();
+    let mut tilt_unexcited = Magnitude::default();
+    // The last tick in IDENTIFY: its excitation's swing is left out for `settle` s after.
+    let mut identify_seen_at: Option<f64> = None;
     let mut failsafes = Vec::new();
     let mut refusals = Vec::new();
     let mut pending: Vec<Command> = Vec::with_capacity(64);
@@ -468,7 +474,13 @@ pub fn run(
         {
             let truth = board.plant().map(|p| [p.tilt(Plane::X), p.tilt(Plane::Y)]);
             let tilts = truth.unwrap_or([out.telemetry.states[0][1], out.telemetry.states[1][1]]);
-            tilt.add(tilts[0].hypot(tilts[1]).to_degrees());
+            let magnitude = tilts[0].hypot(tilts[1]).to_degrees();
+            tilt.add(magnitude);
+            if core.mode() == Mode::Identify {
+                identify_seen_at = Some(t);
+            } else if identify_seen_at.is_none_or(|seen| t >= seen + config.settle) {
+                tilt_unexcited.add(magnitude);
+            }
             if matches!(core.mode(), Mode::Lqr | Mode::Track) {
                 for i in 0..2 {
                     let drift = out.telemetry.states[i][0] - out.telemetry.position_ref[i];
@@ -526,6 +538,7 @@ pub fn run(
         final_mode: core.mode(),
         motor_command_hash: hash.hex(),
         tilt_deg: tilt,
+        tilt_unexcited_deg: tilt_unexcited,
         max_abs_position,
         tick,
         failsafes,

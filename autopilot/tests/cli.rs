@@ -236,6 +236,11 @@ fn the_main_job_runs_the_pipeline_and_is_reproducible() {
     );
     assert_eq!(a["final_mode"], "TRACK");
     assert_eq!(a["identification"][0]["accepted"], true);
+    // IDENTIFY's excitation tilts the body by up to about 3 deg on purpose; the rest of the run
+    // (BALANCE before, LQR, TRACK) stays within 1 deg.
+    let unexcited = a["balance"]["unexcited_max_abs_tilt_deg"].as_f64().unwrap();
+    assert!(unexcited < 1.0, "{unexcited}");
+    assert!(a["balance"]["max_abs_tilt_deg"].as_f64().unwrap() > unexcited);
     let step = &a["tracking"][0];
     assert_eq!(step["kind"], "smooth-step");
     assert!(step["settle_s"].as_f64().unwrap() <= 5.0, "{step}");
