@@ -29,6 +29,7 @@ fn trial(set: &[(P, f64)], seconds: f64) -> (bool, f64, f64) {
         give_up_after: None,
         identify: Default::default(),
         export_qps: None,
+        interrupt: None,
     };
     let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
     (

@@ -4,6 +4,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
@@ -123,7 +125,8 @@ enum Cmd {
         /// After an accepted identification, write the parameters with the model to this file.
         #[arg(long)]
         save_model: Option<PathBuf>,
-        /// Seconds to run (the scenario's length with a scenario flag, else until interrupted).
+        /// Seconds to run (until Ctrl-C if absent: the run then disarms, writes its report and
+        /// saves the model).
         #[arg(long)]
         duration: Option<f64>,
         /// Parameter file (TOML, NAME = value).
@@ -184,6 +187,21 @@ fn write_report(report: &Report, path: Option<&PathBuf>) -> Result<()> {
         println!("  report written to {}", path.display());
     }
     Ok(())
+}
+
+/// A flag Ctrl-C sets: the run then ends at its next frame as its duration would (disarmed, the
+/// report written, the model saved). A second Ctrl-C exits at once.
+fn on_ctrl_c() -> Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let seen = flag.clone();
+    ctrlc::set_handler(move || {
+        if seen.swap(true, Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+        eprintln!("ballbot: interrupted: disarming and ending the run (Ctrl-C again to quit now)");
+    })
+    .context("cannot install the Ctrl-C handler")?;
+    Ok(flag)
 }
 
 /// The scenario the shortcut flags ask for, if any.
@@ -258,6 +276,7 @@ fn main() -> Result<()> {
                 initial_tilt_deg,
                 experiment,
                 export_qps,
+                interrupt: Some(on_ctrl_c()?),
             };
             let done = autopilot::sitl::run_sitl_full(&options)?;
             let report_data = &done.report;
@@ -317,11 +336,8 @@ fn main() -> Result<()> {
                 Duration::from_secs_f64(core.params().get(autopilot::P::FS_HAL_TO_MS) / 1000.0);
             let mut board = MavlinkBoard::open(&address, timeout.max(Duration::from_millis(20)))
                 .with_context(|| format!("cannot open the board at {address}"))?;
-            let duration = duration.unwrap_or(if scenario == Scenario::Idle {
-                f64::INFINITY
-            } else {
-                scenario.default_duration(core.params(), known)
-            });
+            // A robot keeps balancing (or holding, after a path) until Ctrl-C.
+            let duration = duration.unwrap_or(f64::INFINITY);
             let config = RunConfig {
                 duration,
                 speed: Speed::Max,
@@ -337,6 +353,7 @@ fn main() -> Result<()> {
                     wait: false,
                 },
                 export_qps: None,
+                interrupt: Some(on_ctrl_c()?),
             };
             let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
             let report_data =

@@ -145,6 +145,8 @@ pub struct Report {
     pub realtime_factor: f64,
     /// Whether it fell.
     pub fallen: bool,
+    /// Ended by Ctrl-C (or another interrupt) before its duration.
+    pub interrupted: bool,
     /// Mode at the end.
     pub final_mode: String,
     /// SHA-256 of every motor command.
@@ -219,6 +221,7 @@ impl Report {
             mission: mission.to_string(),
             plant: plant.to_string(),
             sim_seconds: summary.sim_seconds,
+            interrupted: summary.interrupted,
             wall_seconds: summary.wall_seconds,
             realtime_factor: summary.sim_seconds / summary.wall_seconds.max(1e-9),
             fallen: summary.fallen,
@@ -268,8 +271,17 @@ impl Report {
     pub fn summary_text(&self) -> String {
         let mut out = String::new();
         out.push_str(&format!(
-            "ballbot {}: {:.1} s simulated in {:.2} s ({:.0}x real time), seed {}\n",
-            self.mission, self.sim_seconds, self.wall_seconds, self.realtime_factor, self.seed
+            "ballbot {}: {:.1} s simulated in {:.2} s ({:.0}x real time), seed {}{}\n",
+            self.mission,
+            self.sim_seconds,
+            self.wall_seconds,
+            self.realtime_factor,
+            self.seed,
+            if self.interrupted {
+                ", interrupted"
+            } else {
+                ""
+            }
         ));
         out.push_str(&format!(
             "  final mode {}, fallen: {}, tilt after settling: max {:.3} deg, rms {:.3} deg",

@@ -69,6 +69,8 @@ pub struct RunConfig {
     pub identify: IdentifyConfig,
     /// Write every QP the MPC solved here (JSON), for `bench/mpc_osqp.py`.
     pub export_qps: Option<std::path::PathBuf>,
+    /// Set (by a Ctrl-C handler, say) to end the run at the next frame, as its duration would.
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// What happens when IDENTIFY finishes a recording.
@@ -117,8 +119,10 @@ pub struct RunSummary {
     pub wall_seconds: f64,
     /// Whether the plant fell (SITL) or the core went FALLEN.
     pub fallen: bool,
-    /// The mode at the end.
+    /// The mode at the end (before the disarm that ends a run).
     pub final_mode: Mode,
+    /// Ended by [`RunConfig::interrupt`].
+    pub interrupted: bool,
     /// Hash of every motor command sent.
     pub motor_command_hash: String,
     /// |tilt| after settling (true tilt in SITL, measured otherwise), deg.
@@ -314,7 +318,10 @@ pub fn run(
     let mut exported: Vec<crate::mpc::ExportedQp> = Vec::new();
     let mut structures: Vec<crate::mpc::QpStructure> = Vec::new();
     let tick_period = core.params().loop_period();
+    let mut interrupted = false;
+    let mut final_mode;
     loop {
+        final_mode = core.mode();
         let frame = match board.read_frame() {
             Ok(frame) => frame,
             Err(BoardError::Timeout(_)) => {
@@ -346,7 +353,19 @@ pub fn run(
         last_time = frame.time_us;
         let t = (frame.time_us - start) as f64 * 1e-6;
         sim_seconds = t;
-        if t > config.duration + 1e-9 {
+        interrupted = config
+            .interrupt
+            .as_ref()
+            .is_some_and(|flag| flag.load(std::sync::atomic::Ordering::Relaxed));
+        if t > config.duration + 1e-9 || interrupted {
+            // The end of a run answers its last frame with a disarm: motors off now, not when
+            // the board's own motor timeout notices the silence.
+            final_mode = core.mode();
+            if core.armed() {
+                let out = core.tick(&frame, &[Command::Disarm]);
+                board.write_command(&out.motor)?;
+                hash.add(&out.motor);
+            }
             break;
         }
         pending.clear();
@@ -535,7 +554,8 @@ pub fn run(
         sim_seconds,
         wall_seconds: wall_start.elapsed().as_secs_f64(),
         fallen,
-        final_mode: core.mode(),
+        final_mode,
+        interrupted,
         motor_command_hash: hash.hex(),
         tilt_deg: tilt,
         tilt_unexcited_deg: tilt_unexcited,

@@ -34,6 +34,8 @@ pub struct SitlOptions {
     pub experiment: Option<PathBuf>,
     /// Write the QPs the MPC solved here.
     pub export_qps: Option<PathBuf>,
+    /// Set to end the run early (Ctrl-C).
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl Default for SitlOptions {
@@ -48,6 +50,7 @@ impl Default for SitlOptions {
             initial_tilt_deg: None,
             experiment: None,
             export_qps: None,
+            interrupt: None,
         }
     }
 }
@@ -95,6 +98,7 @@ pub fn record_identify_config(
             wait: true,
         },
         export_qps: None,
+        interrupt: None,
     }
 }
 
@@ -171,6 +175,7 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
             wait: options.speed == Speed::Max,
         },
         export_qps: options.export_qps.clone(),
+        interrupt: options.interrupt.clone(),
     };
     let mut board = SimBoard::new(plant);
     let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;

@@ -306,11 +306,13 @@ fn a_saved_model_is_used_by_the_next_run_in_sitl_and_on_a_board() {
         "smooth-step:y:0.2",
         "--params",
         model.to_str().unwrap(),
+        "--duration",
+        "30",
         "--report",
         path.to_str().unwrap(),
     ]);
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let board = emulator.join().unwrap();
+    let (board, _) = emulator.join().unwrap();
     assert!(
         out.status.success(),
         "{}",
@@ -336,6 +338,8 @@ fn a_saved_model_is_used_by_the_next_run_in_sitl_and_on_a_board() {
         &format!("udp:127.0.0.1:{port}"),
         "--identify",
         "y",
+        "--duration",
+        "215",
         "--save-model",
         board_model.to_str().unwrap(),
     ]);
@@ -371,7 +375,7 @@ fn emulated_board(
 ) -> (
     u16,
     std::sync::Arc<std::sync::atomic::AtomicBool>,
-    std::thread::JoinHandle<hal::EmulatorReport>,
+    std::thread::JoinHandle<(hal::EmulatorReport, bool)>,
 ) {
     let transport = link::UdpTransport::open(&link::Address::Udp {
         mode: link::UdpMode::In,
@@ -388,7 +392,54 @@ fn emulated_board(
             stall: std::time::Duration::from_millis(100),
         };
         let mut emulator = hal::Emulator::new(plant, Box::new(transport), pacing);
-        emulator.run(&flag, None).unwrap()
+        let report = emulator.run(&flag, None).unwrap();
+        (report, emulator.plant().held())
     });
     (port, stop, emulator)
+}
+
+#[test]
+fn ctrl_c_ends_a_run_on_a_board_disarmed_with_its_report() {
+    let (port, stop, emulator) = emulated_board(11);
+    let path = temp("interrupted.json");
+    let child = Command::new(env!("CARGO_BIN_EXE_ballbot"))
+        .args([
+            "run",
+            "--hal",
+            &format!("udp:127.0.0.1:{port}"),
+            "--balance",
+            "pid",
+            "--report",
+            path.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // No duration: it balances until interrupted. Let it arm and balance first.
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    // The emulator keeps its plant after the autopilot has gone: the hand caught the body
+    // when the motors were disabled.
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let (board, held) = emulator.join().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains(", interrupted"), "{stdout}");
+    let r = report(&path);
+    assert_eq!(r["interrupted"], true);
+    assert_eq!(r["final_mode"], "BALANCE");
+    assert!(r["sim_seconds"].as_f64().unwrap() > 1.0);
+    assert!(held, "the last command disabled the motors");
+    assert!(!board.fallen);
 }

@@ -65,6 +65,7 @@ pub fn hold_in(mode: Mode, duration: f64) -> RunConfig {
         give_up_after: Some(Duration::from_secs(2)),
         identify: Default::default(),
         export_qps: None,
+        interrupt: None,
     }
 }
 

@@ -163,7 +163,12 @@ fn the_wheel_latitude_parameter_sets_the_motor_distribution() {
     .unwrap();
     assert!(checked > 100, "only {checked} ticks with a planar command");
     assert!(!summary.fallen && summary.tilt_deg.max_abs() < 1.0);
-    // Armed, the geometry cannot change; disarmed, it can.
+    // The run ended with a disarm. Armed, the geometry cannot change; disarmed, it can.
+    assert!(!core.armed());
+    let frame = board.read_frame().unwrap();
+    let out = core.tick(&frame, &[Command::Arm]);
+    assert!(core.armed(), "{:?}", out.events);
+    board.write_command(&out.motor).unwrap();
     let frame = board.read_frame().unwrap();
     let out = core.tick(&frame, &[Command::SetParam(P::WHEEL_LAT_DEG, 45.0)]);
     assert!(

@@ -185,6 +185,7 @@ fn motors_stop_within_50_ms_when_sensor_frames_stop() {
             give_up_after: Some(Duration::from_millis(500)),
             identify: Default::default(),
             export_qps: None,
+            interrupt: None,
         };
         let summary = run(&mut board, &mut core, &config, None, |_, _| {}).unwrap();
         (summary, board)
