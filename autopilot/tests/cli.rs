@@ -10,6 +10,15 @@ fn ballbot(args: &[&str]) -> Output {
         .expect("ballbot runs")
 }
 
+/// Fails the test with the command's stderr unless it succeeded.
+fn succeeded(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("ballbot-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -36,11 +45,7 @@ fn the_same_seed_gives_the_same_motor_commands() {
             "20",
         ];
         let out = ballbot(&[&args[..], &["--report", path.to_str().unwrap()]].concat());
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        succeeded(&out);
         report(&path)
     };
     let a = run("7", "a.json");
@@ -150,11 +155,7 @@ fn identify_repeats_the_identification_offline_from_the_experiment_file() {
         "--report",
         report_path.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let online = report(&report_path)["identification"][0].clone();
     assert_eq!(online["accepted"], true);
     let dir = temp("identify-out");
@@ -166,11 +167,7 @@ fn identify_repeats_the_identification_offline_from_the_experiment_file() {
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let offline: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("identification.json")).unwrap())
             .unwrap();
@@ -220,11 +217,7 @@ fn the_main_job_runs_the_pipeline_and_is_reproducible() {
             "--report",
             path.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        succeeded(&out);
         report(&path)
     };
     let a = run("main-a.json");
@@ -263,11 +256,7 @@ fn a_saved_model_is_used_by_the_next_run_in_sitl_and_on_a_board() {
         model.to_str().unwrap(),
     ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     assert!(stdout.contains("model of y saved"), "{stdout}");
     let saved = std::fs::read_to_string(&model).unwrap();
     assert!(saved.contains("MDL_USE = 1"), "{saved}");
@@ -283,11 +272,7 @@ fn a_saved_model_is_used_by_the_next_run_in_sitl_and_on_a_board() {
         "--report",
         path.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let r = report(&path);
     assert_eq!(r["identification"].as_array().unwrap().len(), 0, "{r}");
     assert!(r["sim_seconds"].as_f64().unwrap() < 40.0);
@@ -313,11 +298,7 @@ fn a_saved_model_is_used_by_the_next_run_in_sitl_and_on_a_board() {
     ]);
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let (board, _) = emulator.join().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let r = report(&path);
     assert_eq!(r["mission"], "track");
     assert_eq!(r["final_mode"], "TRACK", "{r}");
@@ -345,11 +326,7 @@ fn a_saved_model_is_used_by_the_next_run_in_sitl_and_on_a_board() {
     ]);
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     emulator.join().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let saved = std::fs::read_to_string(&board_model).unwrap();
     assert!(saved.contains("MDL_USE = 1"), "{saved}");
 
@@ -430,11 +407,7 @@ fn ctrl_c_ends_a_run_on_a_board_disarmed_with_its_report() {
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let (board, held) = emulator.join().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     assert!(stdout.contains(", interrupted"), "{stdout}");
     let r = report(&path);
     assert_eq!(r["interrupted"], true);
