@@ -355,6 +355,10 @@ fn main() -> Result<()> {
                 export_qps: None,
                 interrupt: Some(on_ctrl_c()?),
             };
+            eprintln!(
+                "ballbot: {} on the board at {address} (Ctrl-C ends the run)",
+                scenario.name()
+            );
             let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
             let report_data =
                 Report::of_run(&summary, &core, 0, scenario.name(), &address.to_string());

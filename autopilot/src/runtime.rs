@@ -307,6 +307,7 @@ pub fn run(
     let mut frame_timeouts = 0u64;
     let mut sim_seconds = 0.0;
     let mut last_frame_at = Instant::now();
+    let mut last_warned: Option<Instant> = None;
     let mut recording: Option<Experiment> = None;
     let mut worker: Option<Worker> = None;
     let mut identifications = Vec::new();
@@ -326,6 +327,16 @@ pub fn run(
             Ok(frame) => frame,
             Err(BoardError::Timeout(_)) => {
                 frame_timeouts += 1;
+                // Say so once a second: a board that never answers must not look like a hang.
+                if last_warned.is_none_or(|at: Instant| at.elapsed() >= Duration::from_secs(1)) {
+                    let silent = last_frame_at.elapsed().as_secs_f64();
+                    if first_time.is_none() {
+                        tracing::warn!(silent_s = silent, "no sensor frame from the board yet");
+                    } else {
+                        tracing::warn!(silent_s = silent, "the board has stopped sending frames");
+                    }
+                    last_warned = Some(Instant::now());
+                }
                 let (stop, events) = core.frames_lost(last_time);
                 board.write_command(&stop)?;
                 hash.add(&stop);
@@ -338,6 +349,16 @@ pub fn run(
                         });
                     }
                 }
+                let stop_asked = config
+                    .interrupt
+                    .as_ref()
+                    .is_some_and(|flag| flag.load(std::sync::atomic::Ordering::Relaxed));
+                if stop_asked {
+                    // The stop command above has already gone out.
+                    interrupted = true;
+                    final_mode = core.mode();
+                    break;
+                }
                 if config
                     .give_up_after
                     .is_some_and(|limit| last_frame_at.elapsed() >= limit)
@@ -349,6 +370,7 @@ pub fn run(
             Err(e) => return Err(e),
         };
         last_frame_at = Instant::now();
+        last_warned = None;
         let start = *first_time.get_or_insert(frame.time_us);
         last_time = frame.time_us;
         let t = (frame.time_us - start) as f64 * 1e-6;

@@ -416,3 +416,42 @@ fn ctrl_c_ends_a_run_on_a_board_disarmed_with_its_report() {
     assert!(held, "the last command disabled the motors");
     assert!(!board.fallen);
 }
+
+#[test]
+fn a_silent_board_is_reported_and_ctrl_c_still_ends_the_run() {
+    // A UDP port nobody answers on.
+    let silent = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = silent.local_addr().unwrap().port();
+    let path = temp("silent.json");
+    let child = Command::new(env!("CARGO_BIN_EXE_ballbot"))
+        .args([
+            "run",
+            "--hal",
+            &format!("udp:127.0.0.1:{port}"),
+            "--balance",
+            "pid",
+            "--report",
+            path.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    succeeded(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("no sensor frame from the board yet"),
+        "{stderr}"
+    );
+    let r = report(&path);
+    assert_eq!(r["interrupted"], true);
+    assert_eq!(r["sim_seconds"], 0.0);
+    assert!(r["frame_timeouts"].as_u64().unwrap() > 10, "{r}");
+}
