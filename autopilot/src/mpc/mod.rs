@@ -8,8 +8,10 @@
 //! `MPC_SOFT`) so a noisy state never makes it infeasible. Each solve takes, in order:
 //! 1. the unconstrained optimum (a precomputed Cholesky factor): when it meets every bound it is
 //!    the QP's optimum;
-//! 2. else a dual active-set solve ([`active_set`]) started from that optimum with every slack
-//!    at zero: a dual-feasible point, so only the few bounds that bind are added;
+//! 2. else a dual active-set solve ([`active_set`]), started from the active set the previous
+//!    constrained solve ended with (only the data changed, so its factors hold), or after an
+//!    unconstrained solve from that optimum with every slack at zero: dual-feasible starts, so
+//!    only the few bounds that enter or leave cost work;
 //! 3. else (iteration limit, numerical trouble) clarabel's interior point on the same softened
 //!    QP in its sparse form, data updated in place (`update_q`, `update_b`).
 
