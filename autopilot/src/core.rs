@@ -345,8 +345,8 @@ impl Core {
         }
     }
 
-    /// Whether some plane has a model whose LQR is stable (a plane without one keeps the
-    /// double loop in LQR and TRACK).
+    /// Whether every plane with an LQR has its MPC (a plane without an LQR keeps the double
+    /// loop in LQR and TRACK).
     fn mpc_ready(&self) -> bool {
         (0..2).all(|i| self.lqr[i].is_none() || self.tracking.mpc[i].is_some())
     }
@@ -707,6 +707,7 @@ impl Core {
     }
 
     fn telemetry(&self, frame: &SensorFrame, planar: [f64; 2], yaw: f64, dt: f64) -> Telemetry {
+        let tracking = self.mode == Mode::Track;
         Telemetry {
             time_us: frame.time_us,
             mode: self.mode,
@@ -727,17 +728,17 @@ impl Core {
                 self.balance[0].status().error,
                 self.balance[1].status().error,
             ],
-            mpc_raw: if self.mode == Mode::Track {
+            mpc_raw: if tracking {
                 self.tracking.raw
             } else {
                 [0.0; 2]
             },
-            mpc_filtered: if self.mode == Mode::Track {
+            mpc_filtered: if tracking {
                 self.tracking.filtered
             } else {
                 [0.0; 2]
             },
-            reference: if self.mode == Mode::Track {
+            reference: if tracking {
                 let p = self.tracking.reference.at(frame.time_us as f64 * 1e-6);
                 [
                     self.tracking.origin[0] + p[0],

@@ -12,11 +12,11 @@ use anyhow::{Context, Result};
 use autopilot::identify::experiment::Experiment;
 use autopilot::identify::{IdentifySettings, identify_plane};
 use autopilot::report::Report;
-use autopilot::runtime::{IdentifyConfig, RunConfig, Speed, install_model, run};
+use autopilot::runtime::{IdentifyConfig, RunConfig, Speed, run};
 use autopilot::sitl::{Scenario, SitlOptions, TrackSpec};
-use autopilot::{Core, Mode, ModelSource, Params, design::params_model};
+use autopilot::{Core, Mode, Params};
 use clap::{Parser, Subcommand, ValueEnum};
-use hal::{MavlinkBoard, Plane};
+use hal::MavlinkBoard;
 
 /// The ballbot autopilot.
 #[derive(Debug, Parser)]
@@ -311,19 +311,7 @@ fn main() -> Result<()> {
                 scenario_of(balance, identify, track).unwrap_or(Scenario::Idle)
             };
             let mut core = Core::new(params);
-            let from_params = Plane::BOTH.map(|p| params_model(core.params(), p));
-            let known = from_params.map(|m| m.is_some());
-            if scenario == Scenario::BalanceLqr {
-                let [Some(x), Some(y)] = from_params else {
-                    anyhow::bail!(
-                        "--balance lqr needs a model: set MDL_USE = 1 and the MDL_X_P*/MDL_Y_P* parameters \
-                         (`--identify y --save-model FILE` writes them)"
-                    );
-                };
-                install_model(&mut core, [x, y], ModelSource::Params)?;
-            } else {
-                autopilot::sitl::install_known_models(&mut core, from_params)?;
-            }
+            let known = scenario.install_models(&mut core, None)?;
             if scenario.track().is_some()
                 && save_model.is_none()
                 && scenario.identifies(known).iter().any(|&p| p)

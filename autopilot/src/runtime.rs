@@ -313,7 +313,7 @@ pub fn run(
     let mut identifications = Vec::new();
     let mut queued: Vec<Command> = Vec::with_capacity(8);
     let mut track_samples: Vec<crate::mpc::metrics::TrackSample> = Vec::new();
-    let mut tracking = None;
+    let mut last_track = None;
     let mut mpc_counts = MpcCounts::default();
     let mut mpc_ticks = TickTimes::new(1000.0);
     let mut exported: Vec<crate::mpc::ExportedQp> = Vec::new();
@@ -409,6 +409,9 @@ pub fn run(
         let began = Instant::now();
         let out = core.tick(&frame, &pending);
         let tick_us = began.elapsed().as_secs_f64() * 1e6;
+        // The command goes out first; the bookkeeping below waits, the motors do not.
+        board.write_command(&out.motor)?;
+        hash.add(&out.motor);
         tick.record(tick_us);
         if core.mode() == Mode::Track {
             let mut solved = false;
@@ -450,15 +453,14 @@ pub fn run(
                 speed: s[0][2].hypot(s[1][2]),
             });
         } else if !track_samples.is_empty() {
-            tracking = Some(crate::mpc::metrics::measure(
-                &core.reference(),
+            // TRACK ended: keep its samples and measure them after the run (measuring a path
+            // takes far longer than a frame period).
+            last_track = Some((
+                core.reference(),
                 core.track_origin(),
-                &track_samples,
+                std::mem::take(&mut track_samples),
             ));
-            track_samples.clear();
         }
-        board.write_command(&out.motor)?;
-        hash.add(&out.motor);
         if out.telemetry.recording {
             let excited = core.excitation().map_or([false; 2], |e| e.planes);
             record(
@@ -559,12 +561,12 @@ pub fn run(
         identifications.extend(handle.join().unwrap_or_default());
     }
     if !track_samples.is_empty() {
-        tracking = Some(crate::mpc::metrics::measure(
-            &core.reference(),
-            core.track_origin(),
-            &track_samples,
-        ));
+        last_track = Some((core.reference(), core.track_origin(), track_samples));
     }
+    // The last TRACK period.
+    let tracking = last_track.map(|(reference, origin, samples)| {
+        crate::mpc::metrics::measure(&reference, origin, &samples)
+    });
     if let Some(path) = &config.export_qps {
         let json = serde_json::json!({ "structure": structures, "qps": exported });
         if let Err(e) = std::fs::write(path, json.to_string()) {

@@ -5,10 +5,26 @@
 
 use hal::Plane;
 
+use crate::design::{ModelSource, params_model};
+use crate::model::PlanarModel;
 use crate::mpc::reference::Reference;
 use crate::mpc::waypoints::WaypointPath;
-use crate::runtime::Scheduled;
-use crate::{Command, Mode, P, Params};
+use crate::runtime::{Scheduled, design_plane, install_model};
+use crate::{Command, Core, Mode, P, Params};
+
+/// Why a scenario's models could not be installed.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelsError {
+    /// `--balance lqr` without a model of both planes.
+    #[error(
+        "--balance lqr needs a model: set MDL_USE = 1 and the MDL_X_P*/MDL_Y_P* parameters \
+         (`--identify y --save-model FILE` writes them)"
+    )]
+    NoModel,
+    /// The LQR design.
+    #[error("cannot design the LQR: {0}")]
+    Lqr(#[from] crate::lqr::LqrError),
+}
 
 /// What TRACK follows in a scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -241,6 +257,36 @@ impl Scenario {
         } else {
             ARM_AT + LQR_BEFORE_TRACK
         }
+    }
+
+    /// Designs the LQR and MPC of every plane whose model the parameters hold (`MDL_USE = 1`),
+    /// so the scenario need not identify it again; the planes that have one. `BalanceLqr`
+    /// needs both, from the parameters or else from `fallback` (SITL: the plant's own
+    /// linearization).
+    ///
+    /// # Errors
+    /// [`ModelsError`].
+    pub fn install_models(
+        self,
+        core: &mut Core,
+        fallback: Option<PlanarModel>,
+    ) -> Result<[bool; 2], ModelsError> {
+        let from_params = Plane::BOTH.map(|p| params_model(core.params(), p));
+        if self == Scenario::BalanceLqr {
+            let (models, source) = match (from_params, fallback) {
+                ([Some(x), Some(y)], _) => ([x, y], ModelSource::Params),
+                (_, Some(m)) => ([m, m], ModelSource::Truth),
+                _ => return Err(ModelsError::NoModel),
+            };
+            install_model(core, models, source)?;
+        } else {
+            for plane in Plane::BOTH {
+                if let Some(model) = &from_params[plane.index()] {
+                    design_plane(core, plane, model, ModelSource::Params)?;
+                }
+            }
+        }
+        Ok(from_params.map(|m| m.is_some()))
     }
 
     /// The commands, in vehicle time.

@@ -3,12 +3,11 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use hal::{Plane, Plant, PlantParams, SimBoard};
+use hal::{Plant, PlantParams, SimBoard};
 
-use crate::design::{ModelSource, params_model};
 use crate::model::PlanarModel;
 use crate::report::{Report, TruthPlane};
-use crate::runtime::{IdentifyConfig, RunConfig, Speed, design_plane, install_model, run};
+use crate::runtime::{IdentifyConfig, RunConfig, Speed, run};
 use crate::scenario::identify_schedule;
 pub use crate::scenario::{ARM_AT, HOLD_AFTER, IDENTIFY_AT, PIPELINE_STEP, Scenario, TrackSpec};
 use crate::{Core, Mode, P, Params};
@@ -64,9 +63,9 @@ pub enum SitlError {
     /// The parameter file.
     #[error(transparent)]
     Params(#[from] crate::ParamError),
-    /// The LQR design.
-    #[error("cannot design the LQR: {0}")]
-    Lqr(#[from] crate::lqr::LqrError),
+    /// The models of the scenario.
+    #[error(transparent)]
+    Models(#[from] crate::scenario::ModelsError),
     /// The board.
     #[error(transparent)]
     Board(#[from] hal::BoardError),
@@ -143,21 +142,9 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
     let plant = Plant::new(plant_params, options.seed);
     let truth = plant.linearize();
     let mut core = Core::new(params);
-    let from_params = Plane::BOTH.map(|p| params_model(core.params(), p));
-    let known = from_params.map(|m| m.is_some());
-    if options.scenario == Scenario::BalanceLqr {
-        // LQR on the parameters' model, else on the plant's own linearization.
-        let (models, source) = match from_params {
-            [Some(x), Some(y)] => ([x, y], ModelSource::Params),
-            _ => {
-                let m = PlanarModel::from_ab(&truth.a, &truth.b);
-                ([m, m], ModelSource::Truth)
-            }
-        };
-        install_model(&mut core, models, source)?;
-    } else {
-        install_known_models(&mut core, from_params)?;
-    }
+    let known = options
+        .scenario
+        .install_models(&mut core, Some(PlanarModel::from_ab(&truth.a, &truth.b)))?;
     let duration = options
         .duration
         .unwrap_or(options.scenario.default_duration(core.params(), known));
@@ -204,21 +191,4 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         identifications: summary.identifications,
         params: core.params().clone(),
     })
-}
-
-/// Designs the LQR and MPC of every plane whose model the parameters hold (`MDL_USE = 1`), so a
-/// scenario need not identify it again.
-///
-/// # Errors
-/// The LQR design's.
-pub fn install_known_models(
-    core: &mut Core,
-    models: [Option<PlanarModel>; 2],
-) -> Result<(), crate::lqr::LqrError> {
-    for plane in Plane::BOTH {
-        if let Some(model) = &models[plane.index()] {
-            design_plane(core, plane, model, ModelSource::Params)?;
-        }
-    }
-    Ok(())
 }

@@ -379,28 +379,8 @@ fn emulated_board(
 fn ctrl_c_ends_a_run_on_a_board_disarmed_with_its_report() {
     let (port, stop, emulator) = emulated_board(11);
     let path = temp("interrupted.json");
-    let child = Command::new(env!("CARGO_BIN_EXE_ballbot"))
-        .args([
-            "run",
-            "--hal",
-            &format!("udp:127.0.0.1:{port}"),
-            "--balance",
-            "pid",
-            "--report",
-            path.to_str().unwrap(),
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
     // No duration: it balances until interrupted. Let it arm and balance first.
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let sent = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
-    let out = child.wait_with_output().unwrap();
+    let out = interrupted_run(port, &path);
     // The emulator keeps its plant after the autopilot has gone: the hand caught the body
     // when the motors were disabled.
     std::thread::sleep(std::time::Duration::from_millis(200));
@@ -423,6 +403,22 @@ fn a_silent_board_is_reported_and_ctrl_c_still_ends_the_run() {
     let silent = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = silent.local_addr().unwrap().port();
     let path = temp("silent.json");
+    let out = interrupted_run(port, &path);
+    succeeded(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("no sensor frame from the board yet"),
+        "{stderr}"
+    );
+    let r = report(&path);
+    assert_eq!(r["interrupted"], true);
+    assert_eq!(r["sim_seconds"], 0.0);
+    assert!(r["frame_timeouts"].as_u64().unwrap() > 10, "{r}");
+}
+
+/// `ballbot run --balance pid` on the board at UDP `port` with its report at `path`, sent a real
+/// SIGINT after 1.5 s; its output once it has exited.
+fn interrupted_run(port: u16, path: &std::path::Path) -> Output {
     let child = Command::new(env!("CARGO_BIN_EXE_ballbot"))
         .args([
             "run",
@@ -443,15 +439,5 @@ fn a_silent_board_is_reported_and_ctrl_c_still_ends_the_run() {
         .status()
         .unwrap();
     assert!(sent.success());
-    let out = child.wait_with_output().unwrap();
-    succeeded(&out);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        stderr.contains("no sensor frame from the board yet"),
-        "{stderr}"
-    );
-    let r = report(&path);
-    assert_eq!(r["interrupted"], true);
-    assert_eq!(r["sim_seconds"], 0.0);
-    assert!(r["frame_timeouts"].as_u64().unwrap() > 10, "{r}");
+    child.wait_with_output().unwrap()
 }

@@ -145,13 +145,7 @@ fn truth_track_observed(
 
 #[test]
 fn the_raw_and_the_filtered_mpc_input_are_both_in_the_telemetry() {
-    let step = Reference::SmoothStep {
-        axis: Plane::Y,
-        from: [0.0; 2],
-        distance: 0.2,
-        start: 3.0,
-        duration: 3.0,
-    };
+    let step = step_from_3_s(Plane::Y, 0.2, 3.0);
     let (_, _, telemetry) = truth_track_observed(step, 12.0, false);
     let tracking: Vec<_> = telemetry.iter().filter(|t| t.mode == Mode::Track).collect();
     assert!(tracking.len() > 1000);
@@ -188,13 +182,7 @@ fn the_raw_and_the_filtered_mpc_input_are_both_in_the_telemetry() {
 
 #[test]
 fn a_failing_solver_falls_back_to_the_lqr_without_a_bad_command() {
-    let step = Reference::SmoothStep {
-        axis: Plane::X,
-        from: [0.0; 2],
-        distance: 0.2,
-        start: 3.0,
-        duration: 3.0,
-    };
+    let step = step_from_3_s(Plane::X, 0.2, 3.0);
     let (summary, commands) = truth_track(step, 20.0, true);
     assert!(!summary.fallen);
     assert!(summary.mpc_counts.solves > 100);
@@ -212,13 +200,7 @@ fn a_failing_solver_falls_back_to_the_lqr_without_a_bad_command() {
 #[test]
 fn a_step_that_needs_the_bounds_is_solved_by_the_constrained_qp() {
     // 1 m in 1 s asks for far more than 15 cm/s: the bounds shape the motion.
-    let step = Reference::SmoothStep {
-        axis: Plane::Y,
-        from: [0.0; 2],
-        distance: 1.0,
-        start: 3.0,
-        duration: 1.0,
-    };
+    let step = step_from_3_s(Plane::Y, 1.0, 1.0);
     let (summary, _) = truth_track(step, 30.0, false);
     assert!(!summary.fallen);
     assert!(
@@ -261,13 +243,7 @@ fn a_reference_is_refused_outside_track_and_when_it_is_not_a_path() {
     let plant = tests::plant_at([0.0; 2], 6);
     let mut core = tests::lqr_core(tests::truth_model(&plant));
     let mut board = SimBoard::new(plant);
-    let step = Reference::SmoothStep {
-        axis: Plane::Y,
-        from: [0.0; 2],
-        distance: 0.2,
-        start: 3.0,
-        duration: 3.0,
-    };
+    let step = step_from_3_s(Plane::Y, 0.2, 3.0);
     let mut tick = |core: &mut autopilot::Core, commands: &[Command]| {
         let frame = board.read_frame().unwrap();
         let out = core.tick(&frame, commands);
@@ -292,26 +268,8 @@ fn a_reference_is_refused_outside_track_and_when_it_is_not_a_path() {
     assert_eq!(tick(&mut core, &[Command::SetMode(Mode::Track)]), "");
     assert_eq!(core.reference(), Reference::Hold { at: [0.0; 2] });
     let bad = [
-        (
-            Reference::SmoothStep {
-                axis: Plane::Y,
-                from: [0.0; 2],
-                distance: f64::NAN,
-                start: 3.0,
-                duration: 3.0,
-            },
-            "finite",
-        ),
-        (
-            Reference::SmoothStep {
-                axis: Plane::Y,
-                from: [0.0; 2],
-                distance: 0.2,
-                start: 3.0,
-                duration: 0.0,
-            },
-            "more than 0 s",
-        ),
+        (step_from_3_s(Plane::Y, f64::NAN, 3.0), "finite"),
+        (step_from_3_s(Plane::Y, 0.2, 0.0), "more than 0 s"),
         (
             Reference::Circle {
                 from: [0.0; 2],
@@ -335,4 +293,15 @@ fn a_reference_is_refused_outside_track_and_when_it_is_not_a_path() {
     }
     assert_eq!(tick(&mut core, &[Command::SetReference(step)]), "");
     assert_eq!(core.reference(), step);
+}
+
+/// The paper's smooth step along `axis` from the TRACK origin, its transition starting at 3 s.
+fn step_from_3_s(axis: Plane, distance: f64, duration: f64) -> Reference {
+    Reference::SmoothStep {
+        axis,
+        from: [0.0; 2],
+        distance,
+        start: 3.0,
+        duration,
+    }
 }

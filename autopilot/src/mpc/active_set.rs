@@ -149,11 +149,6 @@ impl DualActiveSet {
         self.has_previous = false;
     }
 
-    /// The active constraints of the last solve and their multipliers.
-    pub fn active(&self) -> (&[usize], &[f64]) {
-        (&self.active, &self.u)
-    }
-
     /// Number of variables.
     pub fn variables(&self) -> usize {
         self.n

@@ -143,7 +143,8 @@ pub struct DualModeMpc {
     // Buffers, reused every solve.
     f: DVector<f64>,
     u: DVector<f64>,
-    predicted: DVector<f64>,
+    /// `Gamma z0` of the bounded steps, per bound (tilt, pos', tilt') and step.
+    offsets: Vec<f64>,
     q_buf: Vec<f64>,
     b_buf: Vec<f64>,
     error: DVector<f64>,
@@ -227,7 +228,7 @@ impl DualModeMpc {
             skip_active_set: false,
             f: DVector::zeros(n),
             u: DVector::zeros(n),
-            predicted: DVector::zeros(n),
+            offsets: vec![0.0; 3 * settings.bounded],
             q_buf: vec![0.0; 6 * n + 3 * settings.bounded],
             b_buf: Self::initial_b(&settings),
             error: DVector::zeros(n),
@@ -293,7 +294,7 @@ impl DualModeMpc {
     }
 
     /// The active-set solve of the softened QP for state `z` (with `self.f` set); the first input.
-    fn solve_active_set(&mut self, z: &SVector<f64, 5>) -> Option<f64> {
+    fn solve_active_set(&mut self) -> Option<f64> {
         let s = self.settings;
         let (n, nc) = (s.horizon, s.bounded);
         let root = s.softness.sqrt();
@@ -301,9 +302,7 @@ impl DualModeMpc {
         self.as_linear[n..].iter_mut().for_each(|v| *v = root);
         let mut row = 0;
         for b in 0..3 {
-            self.gamma[b + 1].mul_to(z, &mut self.predicted);
-            for k in 0..nc {
-                let offset = self.predicted[k];
+            for &offset in &self.offsets[b * nc..(b + 1) * nc] {
                 self.as_bounds[row] = offset - s.state_bounds[b];
                 self.as_bounds[row + 1] = -offset - s.state_bounds[b];
                 row += 2;
@@ -460,17 +459,18 @@ impl DualModeMpc {
         if force_fail || !self.f.iter().all(|v| v.is_finite()) {
             return (0.0, SolveKind::Failed);
         }
+        bound_offsets(&self.gamma, &z, s.bounded, &mut self.offsets);
         // Unconstrained optimum.
         self.u.copy_from(&self.f);
         self.u.neg_mut();
         self.cholesky.solve_mut(&mut self.u);
-        if self.meets_bounds(&z) {
+        if self.meets_bounds() {
             // The next constrained solve starts afresh: the last active set is stale.
             self.active_set.forget();
             return (self.u[0], SolveKind::Unconstrained);
         }
         if !self.skip_active_set
-            && let Some(u0) = self.solve_active_set(&z)
+            && let Some(u0) = self.solve_active_set()
         {
             return (u0, SolveKind::ActiveSet);
         }
@@ -518,22 +518,20 @@ impl DualModeMpc {
         self.active_set.set_warm_start(on);
     }
 
-    fn meets_bounds(&mut self, z: &SVector<f64, 5>) -> bool {
+    /// Whether the unconstrained optimum `self.u` meets every bound.
+    fn meets_bounds(&self) -> bool {
         let s = self.settings;
+        let nc = s.bounded;
         if self.u.iter().any(|u| !u.is_finite() || u.abs() > s.u_max) {
             return false;
         }
-        for b in 0..3 {
-            self.gamma[b + 1].mul_to(z, &mut self.predicted);
+        (0..3).all(|b| {
             let theta = &self.theta[b + 1];
-            for step in 0..s.bounded {
-                let value = self.predicted[step] + theta.row(step).tr_dot(&self.u);
-                if value.abs() > s.state_bounds[b] {
-                    return false;
-                }
-            }
-        }
-        true
+            (0..nc).all(|step| {
+                let value = self.offsets[b * nc + step] + theta.row(step).tr_dot(&self.u);
+                value.abs() <= s.state_bounds[b]
+            })
+        })
     }
 
     /// The QP of the last call's inputs, for export (allocates; not for the control tick).
@@ -546,11 +544,8 @@ impl DualModeMpc {
         kind: SolveKind,
     ) -> ExportedQp {
         let z = SVector::<f64, 5>::from_column_slice(z0);
-        let nc = self.settings.bounded;
-        let mut offset = Vec::with_capacity(3 * nc);
-        for b in 0..3 {
-            offset.extend((&self.gamma[b + 1] * z).iter().copied().take(nc));
-        }
+        let mut offset = vec![0.0; 3 * self.settings.bounded];
+        bound_offsets(&self.gamma, &z, self.settings.bounded, &mut offset);
         ExportedQp {
             plane: plane.to_string(),
             t,
@@ -589,6 +584,16 @@ impl DualModeMpc {
     /// The lifted predictor `(A_M, B_M)`.
     pub fn predictor(&self) -> (&SMatrix<f64, 5, 5>, &SVector<f64, 5>) {
         (&self.a_m, &self.b_m)
+    }
+}
+
+/// `Gamma z0` of the first `nc` steps for each bounded state (tilt, pos', tilt'), into `out`
+/// (bound-major, 3 `nc` values).
+fn bound_offsets(gamma: &[DMatrix<f64>; 4], z: &SVector<f64, 5>, nc: usize, out: &mut [f64]) {
+    for b in 0..3 {
+        for (k, o) in out[b * nc..(b + 1) * nc].iter_mut().enumerate() {
+            *o = gamma[b + 1].row(k).tr_dot(z);
+        }
     }
 }
 
