@@ -8,14 +8,16 @@ use hal::{Kinematics, MotorCommand, PlanarCommand, Plane, SensorFrame, SensorSta
 
 use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
 use crate::control::{
-    Butterworth2, DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper,
+    DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper,
 };
 use crate::design::LqrDesign;
 use crate::identify::experiment::{InnerRecord, LoopRecord};
 use crate::identify::multisine::{self, Multisine, Phases};
-use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode};
+use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome};
 use crate::mpc::reference::Reference;
-use crate::mpc::{DualModeMpc, SolveKind};
+use crate::mpc::DualModeMpc;
+pub use crate::mpc::tracking::MpcStep;
+use crate::mpc::tracking::{PlaneLoop, Tracker};
 use crate::params::{P, Params};
 
 /// Gains derived from the parameters (rebuilt when a parameter changes).
@@ -29,6 +31,8 @@ struct Gains {
     fs_tilt: f64,
     hal_timeout_us: u64,
     nan_ticks: u32,
+    gcs_timeout_us: u64,
+    gcs_action: u32,
     period: f64,
     id_alpha: f64,
     id_planes: [bool; 2],
@@ -77,6 +81,8 @@ impl Gains {
             fs_tilt: p.get(P::FS_TILT_DEG).to_radians(),
             hal_timeout_us: (p.get(P::FS_HAL_TO_MS) * 1000.0) as u64,
             nan_ticks: p.get(P::FS_NAN_TICKS) as u32,
+            gcs_timeout_us: (p.get(P::FS_GCS_TO) * 1e6) as u64,
+            gcs_action: p.get(P::FS_GCS_ACT).round() as u32,
             period: p.loop_period(),
             id_alpha: p.get(P::ID_ALPHA),
             id_planes: {
@@ -131,6 +137,8 @@ pub struct Telemetry {
     pub mpc_filtered: [f64; 2],
     /// The position reference now, per plane, m.
     pub reference: [f64; 2],
+    /// In TRACK on a waypoint path: how many waypoints the reference has reached.
+    pub waypoints_reached: u8,
 }
 
 /// A running IDENTIFY: which planes, their multisines, and when it started.
@@ -159,34 +167,6 @@ pub struct TickOutput {
     pub events: Events,
 }
 
-/// The last MPC solve of a plane.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MpcStep {
-    /// Frame time, us.
-    pub time_us: u64,
-    /// The predictor state `[pos - hold, tilt, pos', tilt', u_prev]`.
-    pub z0: [f64; 5],
-    /// The first input.
-    pub u0: f64,
-    /// How it was solved.
-    pub kind: SolveKind,
-}
-
-/// TRACK's state: the reference, where it is measured from, the MPC inputs.
-#[derive(Debug)]
-struct Tracking {
-    mpc: [Option<Box<DualModeMpc>>; 2],
-    reference: Reference,
-    origin: [f64; 2],
-    raw: [f64; 2],
-    filtered: [f64; 2],
-    filters: [Butterworth2; 2],
-    tick: u64,
-    horizon_refs: [Vec<f64>; 2],
-    last: [Option<MpcStep>; 2],
-    force_failure: bool,
-}
-
 /// The control core.
 #[derive(Debug)]
 pub struct Core {
@@ -207,7 +187,9 @@ pub struct Core {
     excitation: Option<Excitation>,
     last_d: [f64; 2],
     recording: bool,
-    tracking: Tracking,
+    tracking: Tracker,
+    gcs_last_us: Option<u64>,
+    gcs_lost: bool,
 }
 
 fn finite_frame(frame: &SensorFrame) -> bool {
@@ -240,53 +222,40 @@ impl Core {
             excitation: None,
             last_d: [0.0; 2],
             recording: false,
-            tracking: Tracking {
-                mpc: [None, None],
-                reference: Reference::Hold { at: [0.0; 2] },
-                origin: [0.0; 2],
-                raw: [0.0; 2],
-                filtered: [0.0; 2],
-                filters: [Butterworth2::new(1.0, 200.0); 2],
-                tick: 0,
-                horizon_refs: [Vec::new(), Vec::new()],
-                last: [None, None],
-                force_failure: false,
-            },
+            tracking: Tracker::default(),
+            gcs_last_us: None,
+            gcs_lost: false,
         }
     }
 
     /// Installs (or removes) the MPC of a plane. Call between ticks (it holds the QP).
     pub fn set_mpc(&mut self, plane: Plane, mpc: Option<DualModeMpc>) {
-        let i = plane.index();
-        if let Some(m) = &mpc {
-            self.tracking.horizon_refs[i] = vec![0.0; m.settings().horizon];
-        }
-        self.tracking.mpc[i] = mpc.map(Box::new);
+        self.tracking.set_mpc(plane.index(), mpc);
     }
 
     /// The MPC of a plane.
     pub fn mpc(&self, plane: Plane) -> Option<&DualModeMpc> {
-        self.tracking.mpc[plane.index()].as_deref()
+        self.tracking.mpc(plane.index())
     }
 
     /// The last MPC solve of a plane.
     pub fn last_mpc(&self, plane: Plane) -> Option<MpcStep> {
-        self.tracking.last[plane.index()]
+        self.tracking.last(plane.index())
     }
 
     /// Where TRACK measures its reference from (the position at TRACK's start).
     pub fn track_origin(&self) -> [f64; 2] {
-        self.tracking.origin
+        self.tracking.origin()
     }
 
     /// The reference now being tracked (relative to [`Core::track_origin`]).
     pub fn reference(&self) -> Reference {
-        self.tracking.reference
+        self.tracking.reference()
     }
 
     /// Tests: treat every MPC solve as failed.
     pub fn force_mpc_failure(&mut self, on: bool) {
-        self.tracking.force_failure = on;
+        self.tracking.force_failure(on);
     }
 
     /// The running (or last started) IDENTIFY.
@@ -348,7 +317,8 @@ impl Core {
     /// Whether every plane with an LQR has its MPC (a plane without an LQR keeps the double
     /// loop in LQR and TRACK).
     fn mpc_ready(&self) -> bool {
-        (0..2).all(|i| self.lqr[i].is_none() || self.tracking.mpc[i].is_some())
+        self.tracking
+            .ready([self.lqr[0].is_some(), self.lqr[1].is_some()])
     }
 
     fn model_accepted(&self) -> bool {
@@ -374,14 +344,9 @@ impl Core {
                 }
             }
             if to == Mode::Track {
-                let t = &mut self.tracking;
-                t.origin = self.position_ref;
-                t.reference = Reference::Hold { at: [0.0; 2] };
-                t.raw = [0.0; 2];
-                t.filtered = [0.0; 2];
                 let fc = self.params.get(P::MPC_LPF_HZ);
-                t.filters = [Butterworth2::new(fc, 1.0 / self.gains.period); 2];
-                t.tick = 0;
+                self.tracking
+                    .start(self.position_ref, fc, 1.0 / self.gains.period);
             }
             self.mode = to;
         }
@@ -393,18 +358,69 @@ impl Core {
         self.conditioner.disarm();
     }
 
-    fn handle(&mut self, command: Command, frame: &SensorFrame, events: &mut Events) {
-        let refuse = |events: &mut Events, why| events.push(Event::Refused(command, why));
+    /// Whether `mode` may be entered now, and why not.
+    fn can_enter(&self, mode: Mode) -> Result<(), Outcome> {
+        if !self.armed && mode != Mode::Idle {
+            return Err(Outcome::NotNow("arm first"));
+        }
+        if self.mode == Mode::Fallen {
+            return Err(Outcome::NotNow("FALLEN is latched: disarm first"));
+        }
+        match mode {
+            Mode::Idle | Mode::Balance => Ok(()),
+            Mode::Identify if self.mode != Mode::Balance => {
+                Err(Outcome::NotNow("IDENTIFY starts from BALANCE"))
+            }
+            Mode::Identify => Ok(()),
+            Mode::Lqr if !self.model_accepted() => {
+                Err(Outcome::NotNow("LQR needs an accepted model"))
+            }
+            Mode::Lqr => Ok(()),
+            Mode::Track if !self.model_accepted() => {
+                Err(Outcome::NotNow("TRACK needs an accepted model"))
+            }
+            Mode::Track if !self.mpc_ready() => Err(Outcome::NotNow(
+                "TRACK needs the MPC of every plane with a model",
+            )),
+            Mode::Track => Ok(()),
+            Mode::Fallen => Err(Outcome::Denied("FALLEN is entered by the failsafe only")),
+        }
+    }
+
+    fn handle(&mut self, command: Command, frame: &SensorFrame, events: &mut Events) -> Outcome {
+        let outcome = match self.carry_out(command, frame, events) {
+            Ok(()) => Outcome::Accepted,
+            Err(refusal) => refusal,
+        };
+        match outcome {
+            // Heartbeats arrive every second from each ground station: not worth an event.
+            Outcome::Accepted if command == Command::GcsHeartbeat => {}
+            Outcome::Accepted => events.push(Event::Accepted(command)),
+            Outcome::Denied(why) | Outcome::NotNow(why) => {
+                events.push(Event::Refused(command, why))
+            }
+        }
+        outcome
+    }
+
+    fn carry_out(
+        &mut self,
+        command: Command,
+        frame: &SensorFrame,
+        events: &mut Events,
+    ) -> Result<(), Outcome> {
         match command {
             Command::Arm => {
                 if self.armed {
-                    return refuse(events, "already armed");
+                    return Err(Outcome::Denied("already armed"));
                 }
                 if !frame.status.has(SensorStatus::IMU_OK) {
-                    return refuse(events, "the IMU reports no valid sample");
+                    return Err(Outcome::NotNow("the IMU reports no valid sample"));
                 }
                 if frame.tilt.iter().any(|t| t.abs() > self.gains.arm_tilt) {
-                    return refuse(events, "the body is not near upright (see ARM_TILT_DEG)");
+                    return Err(Outcome::NotNow(
+                        "the body is not near upright (see ARM_TILT_DEG)",
+                    ));
                 }
                 self.armed = true;
                 self.conditioner.arm();
@@ -413,62 +429,29 @@ impl Core {
             }
             Command::Disarm => {
                 if !self.armed {
-                    return refuse(events, "not armed");
+                    return Err(Outcome::Denied("not armed"));
                 }
                 self.disarm(events);
             }
             Command::SetMode(mode) => {
-                if !self.armed && mode != Mode::Idle {
-                    return refuse(events, "arm first");
-                }
-                if self.mode == Mode::Fallen {
-                    return refuse(events, "FALLEN is latched: disarm first");
-                }
+                self.can_enter(mode)?;
                 match mode {
-                    Mode::Idle => return self.disarm(events),
-                    Mode::Balance => {}
-                    Mode::Identify if self.mode != Mode::Balance => {
-                        return refuse(events, "IDENTIFY starts from BALANCE");
-                    }
+                    Mode::Idle => self.disarm(events),
                     Mode::Identify => {
-                        let g = &self.gains;
-                        let excited = |i: usize, offset| {
-                            Multisine::paper(g.id_alpha, offset, g.id_phases)
-                                .scaled_if(g.id_planes[i])
-                        };
-                        // Both planes at once: x on lines one bin above y's, so they never collide.
-                        let both = g.id_planes[0] && g.id_planes[1];
-                        self.excitation = Some(Excitation {
-                            planes: g.id_planes,
-                            multisine: [excited(0, u32::from(both)), excited(1, 0)],
-                            start_us: frame.time_us,
-                            lead_in: g.id_lead_in,
-                            length: g.id_length,
-                        });
+                        self.excitation = Some(self.excitation_from(frame.time_us));
+                        self.set_mode(mode, events);
                     }
-                    Mode::Lqr if !self.model_accepted() => {
-                        return refuse(events, "LQR needs an accepted model");
-                    }
-                    Mode::Lqr => {}
-                    Mode::Track if !self.model_accepted() => {
-                        return refuse(events, "TRACK needs an accepted model");
-                    }
-                    Mode::Track if !self.mpc_ready() => {
-                        return refuse(events, "TRACK needs the MPC of every plane with a model");
-                    }
-                    Mode::Track => {}
-                    Mode::Fallen => {
-                        return refuse(events, "FALLEN is entered by the failsafe only");
-                    }
+                    _ => self.set_mode(mode, events),
                 }
-                self.set_mode(mode, events);
             }
             Command::SetParam(p, value) => {
                 if p == P::WHEEL_LAT_DEG && self.armed {
-                    return refuse(events, "the wheel geometry can only change while disarmed");
+                    return Err(Outcome::NotNow(
+                        "the wheel geometry can only change while disarmed",
+                    ));
                 }
-                if let Err(_e) = self.params.set(p, value) {
-                    return refuse(events, "value out of the parameter's range");
+                if self.params.set(p, value).is_err() {
+                    return Err(Outcome::Denied("value out of the parameter's range"));
                 }
                 self.gains = Gains::new(&self.params);
                 if p == P::WHEEL_LAT_DEG {
@@ -482,24 +465,108 @@ impl Core {
                 if self.mode != Mode::Track {
                     // Entering TRACK starts with a hold, so a reference kept from before would be
                     // dropped there: say so now instead.
-                    return refuse(
-                        events,
+                    return Err(Outcome::NotNow(
                         "references are followed in TRACK: switch to TRACK first (it holds position)",
-                    );
+                    ));
                 }
                 if let Some(problem) = reference.problem() {
-                    return refuse(events, problem);
+                    return Err(Outcome::Denied(problem));
                 }
-                self.tracking.reference = reference;
+                self.tracking.set_reference(reference);
+            }
+            Command::FlyPath(path) => {
+                // TRACK measures its reference from where it started; a path in the local frame
+                // is moved into that frame (entering TRACK here starts it at the ball).
+                let origin = if self.mode == Mode::Track {
+                    self.tracking.origin()
+                } else {
+                    [self.last_states[0][0], self.last_states[1][0]]
+                };
+                let relative = crate::mpc::tracking::relative_path(
+                    &path,
+                    origin,
+                    [self.last_states[0][0], self.last_states[1][0]],
+                    frame.time_us as f64 * 1e-6,
+                )
+                .map_err(|_| Outcome::Denied("the path is not one TRACK can follow"))?;
+                if self.mode != Mode::Track {
+                    self.can_enter(Mode::Track)?;
+                    self.set_mode(Mode::Track, events);
+                }
+                self.tracking.set_reference(Reference::Waypoints(relative));
             }
             Command::SetPositionRef(plane, pos) => {
                 if !pos.is_finite() {
-                    return refuse(events, "the position reference must be finite");
+                    return Err(Outcome::Denied("the position reference must be finite"));
                 }
                 self.position_ref[plane.index()] = pos;
             }
+            Command::GcsHeartbeat => {
+                self.gcs_last_us = Some(frame.time_us);
+                self.gcs_lost = false;
+            }
+            Command::Terminate => {
+                if self.armed && self.mode != Mode::Fallen {
+                    events.push(Event::Failsafe(
+                        FailsafeKind::Terminated,
+                        FailsafeAction::MotorsOff,
+                    ));
+                    self.set_mode(Mode::Fallen, events);
+                }
+            }
         }
-        events.push(Event::Accepted(command));
+        Ok(())
+    }
+
+    /// The multisine excitation IDENTIFY starts at `start_us` with the current parameters.
+    fn excitation_from(&self, start_us: u64) -> Excitation {
+        let g = &self.gains;
+        let excited = |i: usize, offset| {
+            Multisine::paper(g.id_alpha, offset, g.id_phases).scaled_if(g.id_planes[i])
+        };
+        // Both planes at once: x on lines one bin above y's, so they never collide.
+        let both = g.id_planes[0] && g.id_planes[1];
+        Excitation {
+            planes: g.id_planes,
+            multisine: [excited(0, u32::from(both)), excited(1, 0)],
+            start_us,
+            lead_in: g.id_lead_in,
+            length: g.id_length,
+        }
+    }
+
+    /// The ground-station failsafe: no heartbeat for `FS_GCS_TO` once one was seen.
+    fn check_gcs(&mut self, time_us: u64, events: &mut Events) {
+        let g = self.gains;
+        let Some(last) = self.gcs_last_us else {
+            return;
+        };
+        if g.gcs_timeout_us == 0
+            || self.gcs_lost
+            || !self.armed
+            || time_us.saturating_sub(last) <= g.gcs_timeout_us
+        {
+            return;
+        }
+        self.gcs_lost = true;
+        let action = match g.gcs_action {
+            0 => FailsafeAction::Report,
+            1 => FailsafeAction::Hold,
+            _ => FailsafeAction::Disarm,
+        };
+        events.push(Event::Failsafe(FailsafeKind::GcsLost, action));
+        match action {
+            FailsafeAction::Hold if self.mode != Mode::Fallen => {
+                let hold = if self.model_accepted() {
+                    Mode::Lqr
+                } else {
+                    Mode::Balance
+                };
+                self.set_mode(hold, events);
+            }
+            FailsafeAction::Disarm => self.disarm(events),
+            _ => {}
+        }
     }
 
     /// Sensor frames stopped: motors stop and the core disarms. Returns the stop command.
@@ -518,6 +585,17 @@ impl Core {
 
     /// One control tick.
     pub fn tick(&mut self, frame: &SensorFrame, commands: &[Command]) -> TickOutput {
+        self.tick_with(frame, commands, &mut [])
+    }
+
+    /// One control tick that also says what became of each command: `outcomes[i]` is the
+    /// outcome of `commands[i]` (as far as `outcomes` reaches).
+    pub fn tick_with(
+        &mut self,
+        frame: &SensorFrame,
+        commands: &[Command],
+        outcomes: &mut [Outcome],
+    ) -> TickOutput {
         let mut events = Events::default();
         let g = self.gains;
         let dt = match self.last_time_us {
@@ -551,6 +629,14 @@ impl Core {
                 ));
                 self.disarm(&mut events);
             }
+            // Commands need a sound frame (arming checks the tilt): refuse them, never drop them.
+            for (i, command) in commands.iter().enumerate() {
+                let why = "the sensor frame was not finite: try again";
+                events.push(Event::Refused(*command, why));
+                if let Some(slot) = outcomes.get_mut(i) {
+                    *slot = Outcome::NotNow(why);
+                }
+            }
             // The controllers keep their state; the motors get zero speed this tick.
             let motor = MotorCommand {
                 time_us: frame.time_us,
@@ -569,9 +655,13 @@ impl Core {
             .conditioner
             .update(&g.conditioning, frame, dt, !self.armed);
         self.last_states = states;
-        for command in commands {
-            self.handle(*command, frame, &mut events);
+        for (i, command) in commands.iter().enumerate() {
+            let outcome = self.handle(*command, frame, &mut events);
+            if let Some(slot) = outcomes.get_mut(i) {
+                *slot = outcome;
+            }
         }
+        self.check_gcs(frame.time_us, &mut events);
         let g = self.gains;
 
         let fallen =
@@ -665,49 +755,20 @@ impl Core {
         }
     }
 
-    /// TRACK's MPC step: every `ratio` ticks a solve per plane; every tick the filtered inputs.
+    /// TRACK's MPC step (the inputs added to the LQR's commands).
     fn track(&mut self, time_us: u64, states: &PlanarStates) -> [f64; 2] {
-        let t_now = time_us as f64 * 1e-6;
-        let tr = &mut self.tracking;
-        let mut out = [0.0; 2];
-        for i in 0..2 {
-            let (Some(mpc), Some(_)) = (tr.mpc[i].as_deref_mut(), self.lqr[i].as_ref()) else {
-                continue;
-            };
-            let settings = *mpc.settings();
-            if tr.tick.is_multiple_of(settings.ratio as u64) {
-                let dt = settings.ratio as f64 * self.gains.period;
-                let refs = &mut tr.horizon_refs[i];
-                for (k, r) in refs.iter_mut().enumerate() {
-                    let p = tr.reference.at(t_now + (k + 1) as f64 * dt);
-                    *r = tr.origin[i] + p[i] - self.position_ref[i];
-                }
-                let s = &states[i];
-                let z0 = [
-                    s[0] - self.position_ref[i],
-                    s[1],
-                    s[2],
-                    s[3],
-                    self.feedback[i].previous(),
-                ];
-                let (u0, kind) = mpc.solve(&z0, refs, tr.force_failure);
-                tr.raw[i] = u0;
-                tr.last[i] = Some(MpcStep {
-                    time_us,
-                    z0,
-                    u0,
-                    kind,
-                });
-            }
-            out[i] = tr.filters[i].update(tr.raw[i]);
-        }
-        tr.filtered = out;
-        tr.tick += 1;
-        out
+        let loops = [0, 1].map(|i| PlaneLoop {
+            active: self.lqr[i].is_some(),
+            hold: self.position_ref[i],
+            previous: self.feedback[i].previous(),
+        });
+        self.tracking
+            .step(time_us, states, loops, self.gains.period)
     }
 
     fn telemetry(&self, frame: &SensorFrame, planar: [f64; 2], yaw: f64, dt: f64) -> Telemetry {
         let tracking = self.mode == Mode::Track;
+        let (raw, filtered) = self.tracking.inputs();
         Telemetry {
             time_us: frame.time_us,
             mode: self.mode,
@@ -728,24 +789,17 @@ impl Core {
                 self.balance[0].status().error,
                 self.balance[1].status().error,
             ],
-            mpc_raw: if tracking {
-                self.tracking.raw
-            } else {
-                [0.0; 2]
-            },
-            mpc_filtered: if tracking {
-                self.tracking.filtered
-            } else {
-                [0.0; 2]
-            },
+            mpc_raw: if tracking { raw } else { [0.0; 2] },
+            mpc_filtered: if tracking { filtered } else { [0.0; 2] },
             reference: if tracking {
-                let p = self.tracking.reference.at(frame.time_us as f64 * 1e-6);
-                [
-                    self.tracking.origin[0] + p[0],
-                    self.tracking.origin[1] + p[1],
-                ]
+                self.tracking.position_at(frame.time_us)
             } else {
                 self.position_ref
+            },
+            waypoints_reached: if tracking {
+                self.tracking.waypoints_reached(frame.time_us) as u8
+            } else {
+                0
             },
             inner_integral: [
                 self.balance[0].status().integral,

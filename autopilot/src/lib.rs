@@ -9,6 +9,7 @@ pub mod conditioning;
 pub mod control;
 pub mod core;
 pub mod design;
+pub mod hub;
 pub mod identify;
 pub mod lqr;
 pub mod mode;
@@ -24,6 +25,6 @@ pub mod stats;
 
 pub use crate::core::{Core, Telemetry, TickOutput};
 pub use design::{LqrDesign, ModelSource, design_lqr};
-pub use mode::{Command, Event, FailsafeAction, FailsafeKind, Mode};
+pub use mode::{Command, Event, FailsafeAction, FailsafeKind, Mode, Outcome};
 pub use model::PlanarModel;
 pub use params::{P, ParamError, Params};

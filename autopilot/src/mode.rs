@@ -68,6 +68,52 @@ pub enum Command {
     SetPositionRef(Plane, f64),
     /// Set TRACK's reference path (relative to where TRACK started).
     SetReference(crate::mpc::reference::Reference),
+    /// Follow a waypoint path given in the local frame (absolute positions, the ones the
+    /// telemetry reports), from where the ball is now, starting now: a mission or a goto.
+    /// Enters TRACK first if needed (which needs an accepted model).
+    FlyPath(crate::mpc::waypoints::WaypointPath),
+    /// A ground station's heartbeat arrived (for the `FS_GCS_TO` failsafe).
+    GcsHeartbeat,
+    /// Flight termination: motors off now, latched (mode FALLEN until disarmed).
+    Terminate,
+}
+
+impl Command {
+    /// A short name for messages.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Command::Arm => "arm",
+            Command::Disarm => "disarm",
+            Command::SetMode(_) => "set mode",
+            Command::SetParam(..) => "set parameter",
+            Command::SetPositionRef(..) => "set position",
+            Command::SetReference(_) => "set reference",
+            Command::FlyPath(_) => "fly path",
+            Command::GcsHeartbeat => "ground-station heartbeat",
+            Command::Terminate => "terminate",
+        }
+    }
+}
+
+/// What became of one command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Carried out.
+    Accepted,
+    /// Refused for good in this state (a wrong value, a mode that cannot be entered from here).
+    Denied(&'static str),
+    /// Refused now; the same command may succeed later (arm first, wait for a model).
+    NotNow(&'static str),
+}
+
+impl Outcome {
+    /// The reason of a refusal.
+    pub fn reason(self) -> Option<&'static str> {
+        match self {
+            Outcome::Accepted => None,
+            Outcome::Denied(why) | Outcome::NotNow(why) => Some(why),
+        }
+    }
 }
 
 /// Kinds of failsafe.
@@ -81,6 +127,10 @@ pub enum FailsafeKind {
     NonFiniteInput,
     /// A controller produced a non-finite number.
     NonFiniteOutput,
+    /// No ground-station heartbeat for `FS_GCS_TO`.
+    GcsLost,
+    /// A ground station commanded flight termination.
+    Terminated,
 }
 
 impl FailsafeKind {
@@ -91,6 +141,8 @@ impl FailsafeKind {
             FailsafeKind::HalTimeout => "hal_timeout",
             FailsafeKind::NonFiniteInput => "non_finite_input",
             FailsafeKind::NonFiniteOutput => "non_finite_output",
+            FailsafeKind::GcsLost => "gcs_lost",
+            FailsafeKind::Terminated => "terminated",
         }
     }
 }
@@ -104,6 +156,10 @@ pub enum FailsafeAction {
     Disarm,
     /// A zero command sent in place of the bad one.
     ZeroCommand,
+    /// Reported only; the mode goes on.
+    Report,
+    /// Hold position (LQR, or BALANCE without a model).
+    Hold,
 }
 
 impl FailsafeAction {
@@ -113,6 +169,8 @@ impl FailsafeAction {
             FailsafeAction::MotorsOff => "motors_off",
             FailsafeAction::Disarm => "disarm",
             FailsafeAction::ZeroCommand => "zero_command",
+            FailsafeAction::Report => "report",
+            FailsafeAction::Hold => "hold",
         }
     }
 }

@@ -144,6 +144,11 @@ declare_params! {
     FS_TILT_DEG = "FS_TILT_DEG", "deg", [1.0, 45.0], 20.0, "Tilt past this: motors off, mode FALLEN (latched until disarm).";
     FS_HAL_TO_MS = "FS_HAL_TO_MS", "ms", [5.0, 2000.0], 50.0, "Sensor frames missing this long: motors stopped, disarmed (10 frames: a loaded companion computer stalls for tens of ms).";
     FS_NAN_TICKS = "FS_NAN_TICKS", "ticks", [1.0, 10000.0], 20.0, "Consecutive non-finite inputs before disarming.";
+    FS_GCS_TO = "FS_GCS_TO", "s", [0.0, 600.0], 0.0, "Ground-station heartbeat missing this long (once one was seen) while armed: FS_GCS_ACT (0: off).";
+    FS_GCS_ACT = "FS_GCS_ACT", "enum", [0.0, 2.0], 1.0, "Ground-station loss action: 0 report only, 1 hold (LQR if a model is accepted, else BALANCE), 2 disarm.";
+    // Missions and gotos from a ground station.
+    MIS_SPEED = "MIS_SPEED", "m/s", [0.01, 2.0], 0.1, "Speed of mission legs and gotos (until a DO_CHANGE_SPEED).";
+    MIS_ACC_RAD = "MIS_ACC_RAD", "m", [0.005, 5.0], 0.05, "A waypoint counts as reached within this distance (NAV_WAYPOINT param2 overrides it).";
 }
 
 impl P {

@@ -35,4 +35,9 @@ pub trait Board: Send {
     fn plant(&self) -> Option<&crate::Plant> {
         None
     }
+
+    /// The counters of the link to a real (or emulated) board (`None` in process).
+    fn link_stats(&self) -> Option<link::FrameStats> {
+        None
+    }
 }

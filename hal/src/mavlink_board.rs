@@ -85,4 +85,8 @@ impl Board for MavlinkBoard {
         self.transport.send(bytes).map_err(link::LinkError::Io)?;
         Ok(())
     }
+
+    fn link_stats(&self) -> Option<FrameStats> {
+        Some(self.reader.stats())
+    }
 }

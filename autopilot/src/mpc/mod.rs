@@ -18,6 +18,7 @@
 pub mod active_set;
 pub mod metrics;
 pub mod reference;
+pub mod tracking;
 pub mod waypoints;
 
 use clarabel::algebra::CscMatrix;

@@ -132,6 +132,24 @@ impl WaypointPath {
         self.speed
     }
 
+    /// Dwell at each waypoint, s.
+    pub fn dwell(&self) -> f64 {
+        self.dwell
+    }
+
+    /// How many waypoints the reference has arrived at by vehicle time `t`.
+    pub fn reached(&self, t: f64) -> usize {
+        let mut clock = self.start;
+        for (i, (a, b)) in self.legs().enumerate() {
+            clock += distance(a, b) / self.speed;
+            if t < clock {
+                return i;
+            }
+            clock += self.dwell;
+        }
+        self.len
+    }
+
     /// Length of all legs, m.
     pub fn length(&self) -> f64 {
         self.legs().map(|(a, b)| distance(a, b)).sum()
@@ -234,5 +252,16 @@ mod tests {
                 .to_string()
                 .contains("waypoint 1 (200, 0)")
         );
+    }
+
+    #[test]
+    fn waypoints_count_as_reached_when_the_reference_arrives() {
+        let path = WaypointPath::new([0.0; 2], &[[1.0, 0.0], [1.0, 1.0]], 0.5, 1.0, 10.0).unwrap();
+        assert_eq!(path.reached(0.0), 0);
+        assert_eq!(path.reached(11.9), 0);
+        assert_eq!(path.reached(12.0), 1);
+        assert_eq!(path.reached(14.9), 1);
+        assert_eq!(path.reached(15.0), 2);
+        assert_eq!(path.reached(100.0), 2);
     }
 }

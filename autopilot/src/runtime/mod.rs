@@ -1,0 +1,397 @@
+//! Runs the core against a board: the board loop (one tick per sensor frame), commands from a
+//! schedule in vehicle time and from the [`Hub`]'s clients (ground stations, missions),
+//! telemetry and events out to them, pacing, the hal-timeout failsafe, the identification
+//! worker, and the run's statistics. Each concern is a module of its own; [`run`] composes them.
+
+mod identification;
+mod models;
+mod pacing;
+mod schedule;
+mod statistics;
+
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::Sender;
+use hal::{Board, BoardError, SensorFrame};
+
+use crate::hub::{BoardLink, Hub, REQUESTS_PER_TICK, RunEvent, Sample, TickSample};
+use crate::mode::{Command, Event, Events, Mode, Outcome};
+use crate::stats::{Magnitude, TickTimes};
+use crate::{Core, TickOutput};
+
+pub use identification::{IdentifyOutcome, WorkerResult};
+pub use models::{design_plane, install_model, redesign};
+pub use pacing::{Pacer, Speed};
+pub use schedule::{Schedule, Scheduled};
+pub use statistics::{FailsafeRecord, MpcCounts, RunStats};
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// Stop after this much vehicle time, s.
+    pub duration: f64,
+    /// Pacing.
+    pub speed: Speed,
+    /// Commands in vehicle time.
+    pub schedule: Vec<Scheduled>,
+    /// Stop the run when the body falls (SITL).
+    pub stop_on_fall: bool,
+    /// Balance statistics start this long after arming, s.
+    pub settle: f64,
+    /// End the run when no frame has come for this long (`None`: keep waiting, sending stop
+    /// commands, as on the robot).
+    pub give_up_after: Option<Duration>,
+    /// What to do with IDENTIFY runs.
+    pub identify: IdentifyConfig,
+    /// Write every QP the MPC solved here (JSON), for `bench/mpc_osqp.py`.
+    pub export_qps: Option<std::path::PathBuf>,
+    /// Set (by a Ctrl-C handler, say) to end the run at the next frame, as its duration would.
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+/// What happens when IDENTIFY finishes a recording.
+#[derive(Debug, Clone, Default)]
+pub struct IdentifyConfig {
+    /// SITL: the plant's true `p1..p8`, for `fit_truth_percent`.
+    pub truth: Option<[f64; 8]>,
+    /// The mode to switch to once a model is accepted.
+    pub then: Option<Mode>,
+    /// Write the recording here.
+    pub experiment_path: Option<std::path::PathBuf>,
+    /// Wait for the identification before the next tick (lockstep SITL: vehicle time stands
+    /// still meanwhile, so the run stays reproducible). Otherwise the robot keeps balancing
+    /// while the worker thread computes.
+    pub wait: bool,
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// Vehicle time run, s.
+    pub sim_seconds: f64,
+    /// Wall time, s.
+    pub wall_seconds: f64,
+    /// Whether the plant fell (SITL) or the core went FALLEN.
+    pub fallen: bool,
+    /// The mode at the end (before the disarm that ends a run).
+    pub final_mode: Mode,
+    /// Ended by [`RunConfig::interrupt`].
+    pub interrupted: bool,
+    /// Hash of every motor command sent.
+    pub motor_command_hash: String,
+    /// |tilt| after settling (true tilt in SITL, measured otherwise), deg.
+    pub tilt_deg: Magnitude,
+    /// The same outside IDENTIFY (whose excitation tilts the body on purpose) and the settling
+    /// time after it, deg.
+    pub tilt_unexcited_deg: Magnitude,
+    /// Largest ball position excursion from where LQR started holding, per plane, m.
+    pub max_abs_position: [f64; 2],
+    /// Tick timing.
+    pub tick: TickTimes,
+    /// Failsafes.
+    pub failsafes: Vec<FailsafeRecord>,
+    /// Refused commands with the reason.
+    pub refusals: Vec<(f64, Command, &'static str)>,
+    /// Frames that did not arrive in time.
+    pub frame_timeouts: u64,
+    /// Identifications done during the run.
+    pub identifications: Vec<IdentifyOutcome>,
+    /// Identification workers that failed (panicked), with the message.
+    pub identification_failures: Vec<String>,
+    /// Telemetry samples the hub's clients were too slow to take.
+    pub hub_dropped: u64,
+    /// How TRACK followed its reference (the last TRACK period).
+    pub tracking: Option<crate::mpc::metrics::TrackingReport>,
+    /// MPC solves, failures and constrained solves.
+    pub mpc_counts: MpcCounts,
+    /// Durations of the ticks that ran an MPC solve.
+    pub mpc_ticks: TickTimes,
+}
+
+
+/// The commands of one tick and where their outcomes go (reused from tick to tick).
+struct Inbox {
+    commands: Vec<Command>,
+    replies: Vec<Option<Sender<Outcome>>>,
+    outcomes: Vec<Outcome>,
+    /// Commands the run itself queued for the next tick (the mode after an identification).
+    queued: Vec<Command>,
+}
+
+impl Inbox {
+    fn new() -> Self {
+        let n = 2 * REQUESTS_PER_TICK;
+        Self {
+            commands: Vec::with_capacity(n),
+            replies: Vec::with_capacity(n),
+            outcomes: Vec::with_capacity(n),
+            queued: Vec::with_capacity(8),
+        }
+    }
+
+    /// Gathers what is due: the run's own commands, the schedule's, then the hub's clients'.
+    fn gather(&mut self, t: f64, schedule: &mut Schedule, hub: Option<&Hub>) {
+        self.commands.clear();
+        self.replies.clear();
+        self.commands.append(&mut self.queued);
+        schedule.due(t, &mut self.commands);
+        self.replies.resize(self.commands.len(), None);
+        if let Some(hub) = hub {
+            for _ in 0..REQUESTS_PER_TICK {
+                let Some(request) = hub.next_request() else {
+                    break;
+                };
+                self.commands.push(request.command);
+                self.replies.push(request.reply);
+            }
+        }
+        self.outcomes.clear();
+        self.outcomes
+            .resize(self.commands.len(), Outcome::NotNow("not carried out"));
+    }
+
+    /// Answers every client that asked (never blocks: a reply channel has room for one).
+    fn answer(&mut self) {
+        for (reply, outcome) in self.replies.iter_mut().zip(&self.outcomes) {
+            if let Some(tx) = reply.take() {
+                let _ = tx.try_send(*outcome);
+            }
+        }
+    }
+}
+
+fn publish_events(hub: Option<&Hub>, t_us: u64, events: &Events) {
+    if let Some(hub) = hub {
+        for event in events.iter() {
+            hub.publish(&Sample::Event(RunEvent::Core { t_us, event: *event }));
+        }
+    }
+}
+
+fn board_link(board: &dyn Board, timeouts: u64) -> BoardLink {
+    let stats = board.link_stats().unwrap_or_default();
+    BoardLink {
+        frames: stats.frames,
+        bad_frames: stats.bad_frames(),
+        timeouts,
+    }
+}
+
+/// Tells the user, once a second, that the board is silent.
+struct SilenceWatch {
+    last_frame_at: Instant,
+    last_warned: Option<Instant>,
+}
+
+impl SilenceWatch {
+    fn new() -> Self {
+        Self {
+            last_frame_at: Instant::now(),
+            last_warned: None,
+        }
+    }
+
+    fn frame(&mut self) {
+        self.last_frame_at = Instant::now();
+        self.last_warned = None;
+    }
+
+    fn silent(&mut self, any_frame_yet: bool) {
+        if self
+            .last_warned
+            .is_none_or(|at| at.elapsed() >= Duration::from_secs(1))
+        {
+            let silent_s = self.last_frame_at.elapsed().as_secs_f64();
+            if any_frame_yet {
+                tracing::warn!(silent_s, "the board has stopped sending frames");
+            } else {
+                tracing::warn!(silent_s, "no sensor frame from the board yet");
+            }
+            self.last_warned = Some(Instant::now());
+        }
+    }
+
+    fn for_longer_than(&self, limit: Duration) -> bool {
+        self.last_frame_at.elapsed() >= limit
+    }
+}
+
+fn interrupted(config: &RunConfig) -> bool {
+    config
+        .interrupt
+        .as_ref()
+        .is_some_and(|flag| flag.load(std::sync::atomic::Ordering::Relaxed))
+}
+
+/// Vehicle time of a frame: seconds since the first one (a board clock that went back counts
+/// as no time passed, never as a panic or a wrap).
+fn vehicle_time(frame: &SensorFrame, first: u64) -> f64 {
+    frame.time_us.saturating_sub(first) as f64 * 1e-6
+}
+
+/// Runs until the duration is reached, the run is interrupted or (SITL) the body falls. With a
+/// hub, its clients' commands go into the core and every tick and event goes out to them.
+///
+/// # Errors
+/// A board error other than a frame timeout (which fires the failsafe and goes on).
+pub fn run(
+    board: &mut dyn Board,
+    core: &mut Core,
+    config: &RunConfig,
+    hub: Option<&Hub>,
+    mut observe: impl FnMut(&TickOutput, &dyn Board),
+) -> Result<RunSummary, BoardError> {
+    let pacer = Pacer::new(config.speed);
+    let mut stats = RunStats::new(config.settle, config.export_qps.is_some());
+    let mut schedule = Schedule::new(&config.schedule);
+    let mut identifier = identification::Identifier::default();
+    let mut identifications = Vec::new();
+    let mut identification_failures = Vec::new();
+    let mut inbox = Inbox::new();
+    let mut silence = SilenceWatch::new();
+    let mut first_time: Option<u64> = None;
+    let mut last_time = 0u64;
+    let mut sim_seconds = 0.0;
+    let tick_period = core.params().loop_period();
+    let mut was_interrupted = false;
+    let mut final_mode;
+    loop {
+        final_mode = core.mode();
+        let frame = match board.read_frame() {
+            Ok(frame) => frame,
+            Err(BoardError::Timeout(_)) => {
+                stats.frame_timeouts += 1;
+                silence.silent(first_time.is_some());
+                let (stop, events) = core.frames_lost(last_time);
+                board.write_command(&stop)?;
+                stats.sent(&stop);
+                for event in events.iter() {
+                    stats.event(sim_seconds, event, 0.0, tick_period);
+                }
+                publish_events(hub, last_time, &events);
+                if interrupted(config) {
+                    // The stop command above has already gone out.
+                    was_interrupted = true;
+                    final_mode = core.mode();
+                    break;
+                }
+                if config
+                    .give_up_after
+                    .is_some_and(|limit| silence.for_longer_than(limit))
+                {
+                    break;
+                }
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        silence.frame();
+        let start = *first_time.get_or_insert(frame.time_us);
+        last_time = frame.time_us;
+        let t = vehicle_time(&frame, start);
+        sim_seconds = t;
+        was_interrupted = interrupted(config);
+        if t > config.duration + 1e-9 || was_interrupted {
+            // The end of a run answers its last frame with a disarm: motors off now, not when
+            // the board's own motor timeout notices the silence.
+            final_mode = core.mode();
+            if core.armed() {
+                let out = core.tick(&frame, &[Command::Disarm]);
+                board.write_command(&out.motor)?;
+                stats.sent(&out.motor);
+            }
+            break;
+        }
+        inbox.gather(t, &mut schedule, hub);
+        let began = Instant::now();
+        let out = core.tick_with(&frame, &inbox.commands, &mut inbox.outcomes);
+        let tick_us = began.elapsed().as_secs_f64() * 1e6;
+        // The command goes out first; the bookkeeping below waits, the motors do not.
+        board.write_command(&out.motor)?;
+        stats.sent(&out.motor);
+        inbox.answer();
+        stats.tick(t, tick_us, core, &out, board);
+        identifier.record(core, &out);
+        for event in out.events.iter() {
+            stats.event(t, event, config.duration - t, tick_period);
+            match event {
+                Event::RedesignNeeded => redesign(core),
+                Event::IdentifyDone => identifier.start(core.params(), &config.identify),
+                _ => {}
+            }
+        }
+        if let Some(hub) = hub {
+            publish_events(Some(hub), frame.time_us, &out.events);
+            hub.publish(&Sample::Tick(TickSample {
+                telemetry: out.telemetry,
+                sensors: frame.status,
+                tick_us: tick_us as f32,
+                budget_us: (tick_period * 1e6) as f32,
+                board: board_link(board, stats.frame_timeouts),
+            }));
+        }
+        match identifier.finished(config.identify.wait) {
+            Some(WorkerResult::Done(outcomes)) => {
+                if identification::adopt(core, &outcomes)
+                    && let Some(mode) = config.identify.then
+                {
+                    inbox.queued.push(Command::SetMode(mode));
+                }
+                if let Some(hub) = hub {
+                    hub.publish(&Sample::Event(RunEvent::Identified(outcomes.clone())));
+                }
+                identifications.extend(outcomes.iter().cloned());
+            }
+            Some(WorkerResult::Panicked(message)) => {
+                if let Some(hub) = hub {
+                    hub.publish(&Sample::Event(RunEvent::IdentificationFailed(
+                        message.clone(),
+                    )));
+                }
+                identification_failures.push(message.to_string());
+            }
+            None => {}
+        }
+        observe(&out, board);
+        if config.stop_on_fall && board.plant().is_some_and(|p| p.fallen()) {
+            break;
+        }
+        pacer.wait_for(t);
+    }
+    // The run ended before the identification did (a board faster than real time): its
+    // result still belongs in the report (and `--save-model`), though nothing flew it.
+    match identifier.finished(true) {
+        Some(WorkerResult::Done(outcomes)) => identifications.extend(outcomes.iter().cloned()),
+        Some(WorkerResult::Panicked(message)) => identification_failures.push(message.to_string()),
+        None => {}
+    }
+    if let Some(hub) = hub {
+        hub.publish(&Sample::Event(RunEvent::Ended(final_mode)));
+    }
+    let tracking = stats.tracking(core);
+    if let Some(path) = &config.export_qps {
+        stats.write_exported(path);
+    }
+    let fallen = board.plant().is_some_and(|p| p.fallen()) || core.mode() == Mode::Fallen;
+    Ok(RunSummary {
+        sim_seconds,
+        wall_seconds: pacer.elapsed().as_secs_f64(),
+        fallen,
+        final_mode,
+        interrupted: was_interrupted,
+        motor_command_hash: stats.hash.hex(),
+        tilt_deg: stats.tilt,
+        tilt_unexcited_deg: stats.tilt_unexcited,
+        max_abs_position: stats.max_abs_position,
+        tick: stats.tick,
+        failsafes: stats.failsafes,
+        refusals: stats.refusals,
+        frame_timeouts: stats.frame_timeouts,
+        identifications,
+        identification_failures,
+        hub_dropped: hub.map_or(0, Hub::dropped),
+        tracking,
+        mpc_counts: stats.mpc_counts,
+        mpc_ticks: stats.mpc_ticks,
+    })
+}
