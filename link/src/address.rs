@@ -12,8 +12,8 @@ pub enum UdpMode {
     Out,
 }
 
-/// A transport address: `serial:PATH:BAUD`, `udpin:HOST:PORT`, `udpout:HOST:PORT` or
-/// `udp:HOST:PORT` (the same as `udpout`).
+/// A transport address: `serial:PATH:BAUD`, `udpin:HOST:PORT`, `udpout:HOST:PORT`,
+/// `udp:HOST:PORT` (the same as `udpout`) or `tcpin:HOST:PORT` (listen for one client).
 ///
 /// `Display` prints the canonical form, which parses back to the same value.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -30,6 +30,13 @@ pub enum Address {
         /// Whether we bind or send.
         mode: UdpMode,
         /// Host name or IP address.
+        host: String,
+        /// Port number.
+        port: u16,
+    },
+    /// A TCP server that serves one client at a time (`tcpin:`).
+    TcpIn {
+        /// Host name or IP address to listen on.
         host: String,
         /// Port number.
         port: u16,
@@ -65,10 +72,16 @@ impl FromStr for Address {
                     baud,
                 })
             }
-            "udp" | "udpout" | "udpin" => {
+            "udp" | "udpout" | "udpin" | "tcpin" => {
                 let port = tail
                     .parse::<u16>()
                     .map_err(|_| bad("the port must be a whole number from 0 to 65535"))?;
+                if scheme == "tcpin" {
+                    return Ok(Address::TcpIn {
+                        host: head.to_string(),
+                        port,
+                    });
+                }
                 let mode = if scheme == "udpin" {
                     UdpMode::In
                 } else {
@@ -81,7 +94,7 @@ impl FromStr for Address {
                 })
             }
             other => Err(bad(&format!(
-                "unknown transport `{other}` (known: serial, udp, udpin, udpout)"
+                "unknown transport `{other}` (known: serial, udp, udpin, udpout, tcpin)"
             ))),
         }
     }
@@ -98,6 +111,7 @@ impl fmt::Display for Address {
                 };
                 write!(f, "{scheme}:{host}:{port}")
             }
+            Address::TcpIn { host, port } => write!(f, "tcpin:{host}:{port}"),
         }
     }
 }
@@ -112,6 +126,8 @@ mod tests {
             "serial:/dev/ttyACM0:921600",
             "udpin:0.0.0.0:14550",
             "udpout:127.0.0.1:14540",
+            "tcpin:0.0.0.0:5760",
+            "tcpin:localhost:0",
         ] {
             let address: Address = text.parse().unwrap();
             assert_eq!(address.to_string(), text);
@@ -133,6 +149,9 @@ mod tests {
             ("serial:/dev/ttyACM0:fast", "baud"),
             ("udpin:0.0.0.0:99999", "port"),
             ("tcp:host:1", "unknown transport"),
+            ("tcpin:0.0.0.0", "final"),
+            ("tcpin::5760", "empty"),
+            ("tcpin:0.0.0.0:port", "port"),
             ("udp::14550", "empty"),
         ] {
             let err = text.parse::<Address>().unwrap_err().to_string();

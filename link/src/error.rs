@@ -29,6 +29,15 @@ pub enum LinkError {
         #[source]
         source: io::Error,
     },
+    /// A TCP port could not be listened on.
+    #[error("cannot listen on TCP endpoint `{address}`: {source}")]
+    TcpOpen {
+        /// The address as given.
+        address: String,
+        /// The underlying error.
+        #[source]
+        source: io::Error,
+    },
     /// Reading or writing an open transport failed.
     #[error("link I/O error: {0}")]
     Io(#[from] io::Error),

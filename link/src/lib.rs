@@ -1,13 +1,14 @@
 //! MAVLink transports and framing.
 //!
 //! This crate knows nothing of the robot: it moves MAVLink 2 frames of any dialect over a byte
-//! transport (serial, UDP) named by an address string, and counts what it had to throw away.
+//! transport (serial, UDP, TCP) named by an address string, and counts what it had to throw away.
 //! The HAL link to the microcontroller and the ground-station endpoints both stand on it.
 
 mod address;
 mod error;
 mod framing;
 mod serial;
+mod tcp;
 mod transport;
 mod udp;
 
@@ -15,6 +16,7 @@ pub use address::{Address, UdpMode};
 pub use error::LinkError;
 pub use framing::{FrameReader, FrameStats, FrameWriter, Received};
 pub use serial::SerialTransport;
+pub use tcp::TcpTransport;
 pub use transport::{Transport, open};
 pub use udp::UdpTransport;
 

@@ -1,9 +1,9 @@
 use std::io;
 use std::time::Duration;
 
-use crate::{Address, LinkError, SerialTransport, UdpTransport};
+use crate::{Address, LinkError, SerialTransport, TcpTransport, UdpTransport};
 
-/// A byte transport carrying MAVLink frames. Serial links are streams, UDP links carry whole
+/// A byte transport carrying MAVLink frames. Serial and TCP links are streams, UDP links carry whole
 /// datagrams; the framing layer above treats both as a stream of bytes.
 pub trait Transport: Send {
     /// Sends bytes (one or more whole frames).
@@ -22,11 +22,13 @@ pub trait Transport: Send {
 /// Opens the transport an address names.
 ///
 /// # Errors
-/// [`LinkError::SerialOpen`] naming the device, or [`LinkError::UdpOpen`] naming the address.
+/// [`LinkError::SerialOpen`] naming the device, or [`LinkError::UdpOpen`] or
+/// [`LinkError::TcpOpen`] naming the address.
 pub fn open(address: &Address) -> Result<Box<dyn Transport>, LinkError> {
     Ok(match address {
         Address::Serial { path, baud } => Box::new(SerialTransport::open(path, *baud)?),
         Address::Udp { .. } => Box::new(UdpTransport::open(address)?),
+        Address::TcpIn { .. } => Box::new(TcpTransport::open(address)?),
     })
 }
 
