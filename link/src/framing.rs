@@ -3,15 +3,21 @@
 //! The reader scans a byte stream for frames, checks each one's CRC against the dialect, and on
 //! a bad frame discards only its first byte, so that a frame starting inside the garbage is not
 //! lost. Every discarded byte and frame is counted: a link that loses frames must say so.
+//!
+//! Both ends can sign (see [`crate::signing`]): a reader with a key checks every signature and
+//! passes on only valid frames and unsigned HEARTBEAT and RADIO_STATUS; a writer with a key
+//! signs every frame.
 
 use std::marker::PhantomData;
 
 use mavlink_core::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message, calculate_crc};
 
+use crate::signing::{SIGNATURE_LEN, SignatureCheck, Signer, SigningKey, Verifier};
+use crate::{accept_with_key, signing};
+
 const STX_V2: u8 = 0xFD;
 const HEADER_LEN: usize = 10; // STX, len, incompat, compat, seq, sysid, compid, msgid[3]
 const CRC_LEN: usize = 2;
-const SIGNATURE_LEN: usize = 13;
 const FLAG_SIGNED: u8 = 0x01;
 const MAX_FRAME: usize = HEADER_LEN + 255 + CRC_LEN + SIGNATURE_LEN;
 const BUFFER_LEN: usize = 8 * MAX_FRAME;
@@ -29,6 +35,11 @@ pub struct FrameStats {
     pub unsupported: u64,
     /// Bytes skipped while looking for the start of a frame.
     pub skipped_bytes: u64,
+    /// Unsigned frames dropped because a key is set (all but HEARTBEAT and RADIO_STATUS).
+    pub unsigned_dropped: u64,
+    /// Signed frames dropped for a wrong signature or a replayed or too old timestamp.
+    /// because no key was set... (never: without a key signed frames pass as unchecked).
+    pub bad_signature: u64,
 }
 
 impl FrameStats {
@@ -45,8 +56,20 @@ pub struct Received<M> {
     pub header: MavHeader,
     /// The parsed message.
     pub message: M,
-    /// Whether the frame carried a signature (checked, if at all, by the layer above).
-    pub signed: bool,
+    /// What the signature check said (a reader without a key leaves signed frames unchecked).
+    pub signature: SignatureCheck,
+}
+
+impl<M: Message> Received<M> {
+    /// Whether the frame carried a signature.
+    pub fn is_signed(&self) -> bool {
+        self.signature != SignatureCheck::Unsigned
+    }
+
+    /// Whether a reader holding a key would pass this frame on (see [`accept_with_key`]).
+    pub fn accepted_with_key(&self) -> bool {
+        accept_with_key(self.signature, self.message.message_id())
+    }
 }
 
 /// Incremental MAVLink 2 reader for dialect `M`. It allocates its buffer once.
@@ -55,6 +78,7 @@ pub struct FrameReader<M> {
     start: usize,
     end: usize,
     stats: FrameStats,
+    verifier: Option<Verifier>,
     _dialect: PhantomData<fn() -> M>,
 }
 
@@ -72,8 +96,17 @@ impl<M: Message> FrameReader<M> {
             start: 0,
             end: 0,
             stats: FrameStats::default(),
+            verifier: None,
             _dialect: PhantomData,
         }
+    }
+
+    /// Sets the key received frames are checked with, or none to pass every frame on unchecked.
+    /// With a key, only validly signed frames and unsigned HEARTBEAT and RADIO_STATUS are
+    /// returned; the rest is dropped and counted. Replay protection starts from the system
+    /// clock, so a stream whose first timestamp is more than a minute old is refused.
+    pub fn set_signing(&mut self, key: Option<SigningKey>) {
+        self.verifier = key.map(|key| Verifier::new(key, signing::timestamp_now()));
     }
 
     /// The counters so far.
@@ -162,6 +195,19 @@ impl<M: Message> FrameReader<M> {
                 system_id: u32::from(frame[5]),
                 component_id: frame[6],
             };
+            let check = match (&mut self.verifier, signed) {
+                (_, false) => SignatureCheck::Unsigned,
+                (None, true) => SignatureCheck::Unchecked,
+                (Some(verifier), true) => verifier.check(&frame[..total]),
+            };
+            if self.verifier.is_some() && !accept_with_key(check, msgid) {
+                match check {
+                    SignatureCheck::Unsigned => self.stats.unsigned_dropped += 1,
+                    _ => self.stats.bad_signature += 1,
+                }
+                self.start += total;
+                continue;
+            }
             let parsed = M::parse(MavlinkVersion::V2, msgid, &frame[HEADER_LEN..crc_at]);
             self.start += total;
             match parsed {
@@ -170,7 +216,7 @@ impl<M: Message> FrameReader<M> {
                     return Some(Received {
                         header,
                         message,
-                        signed,
+                        signature: check,
                     });
                 }
                 Err(_) => self.stats.bad_payload += 1,
@@ -179,12 +225,14 @@ impl<M: Message> FrameReader<M> {
     }
 }
 
-/// Encodes messages as MAVLink 2 frames from one system and component, numbering them.
+/// Encodes messages as MAVLink 2 frames from one system and component, numbering them, and
+/// signing them when given a key.
 pub struct FrameWriter {
     system_id: u8,
     component_id: u8,
     sequence: u8,
     raw: MAVLinkV2MessageRaw,
+    signer: Option<Signer>,
 }
 
 impl FrameWriter {
@@ -195,7 +243,13 @@ impl FrameWriter {
             component_id,
             sequence: 0,
             raw: MAVLinkV2MessageRaw::new(),
+            signer: None,
         }
+    }
+
+    /// Signs every frame from now on with `key` as link `link_id`, or stops signing.
+    pub fn set_signing(&mut self, key: Option<SigningKey>, link_id: u8) {
+        self.signer = key.map(|key| Signer::new(key, link_id));
     }
 
     /// Encodes one message; the returned bytes are valid until the next call.
@@ -207,7 +261,25 @@ impl FrameWriter {
         };
         self.sequence = self.sequence.wrapping_add(1);
         self.raw = MAVLinkV2MessageRaw::new();
-        self.raw.serialize_message(header, message);
+        let Some(signer) = &mut self.signer else {
+            self.raw.serialize_message(header, message);
+            return self.raw.raw_bytes();
+        };
+        // Sets the signed flag before the CRC is computed over the header.
+        self.raw.serialize_message_for_signing(header, message);
+        *self.raw.signature_link_id_mut() = signer.link_id;
+        let timestamp = signer.next_timestamp().to_le_bytes();
+        self.raw
+            .signature_timestamp_bytes_mut()
+            .copy_from_slice(&timestamp[..6]);
+        let len = self.raw.raw_bytes().len();
+        let value = signing::signature(&signer.key, &self.raw.raw_bytes()[..len - 6]);
+        self.raw.signature_value_mut().copy_from_slice(&value);
+        debug_assert_eq!(len, self.raw.raw_bytes().len());
+        debug_assert!(len >= SIGNATURE_LEN);
         self.raw.raw_bytes()
     }
 }
+
+#[cfg(test)]
+mod tests;

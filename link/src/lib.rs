@@ -8,6 +8,7 @@ mod address;
 mod error;
 mod framing;
 mod serial;
+pub mod signing;
 mod tcp;
 mod transport;
 mod udp;
@@ -16,9 +17,13 @@ pub use address::{Address, UdpMode};
 pub use error::LinkError;
 pub use framing::{FrameReader, FrameStats, FrameWriter, Received};
 pub use serial::SerialTransport;
+pub use signing::{KeyError, SignatureCheck, SigningKey, accept_with_key};
 pub use tcp::TcpTransport;
 pub use transport::{Transport, open};
 pub use udp::UdpTransport;
+
+/// The MAVLink common dialect the ground-station services speak.
+pub use mavlink::dialects::common;
 
 /// The MAVLink core types this crate speaks in, re-exported so dialect crates agree on them.
 pub use mavlink_core;
