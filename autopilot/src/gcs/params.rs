@@ -1,0 +1,102 @@
+//! The parameters as a ground station sees them: the declared parameters in declaration order
+//! (the index of PARAM_VALUE), kept in step with the core by the hub's events, and a PARAM_SET
+//! checked against the declaration before it goes to the core, so a refusal can name the range.
+
+use link::gcs::ParamStore;
+
+use crate::params::{ALL, P, Params};
+
+/// The ground station's copy of the parameters.
+#[derive(Debug, Clone)]
+pub struct ParamMirror {
+    values: Params,
+}
+
+impl ParamMirror {
+    /// A mirror of `values`.
+    pub fn new(values: Params) -> Self {
+        Self { values }
+    }
+
+    /// The parameter at `index`.
+    pub fn param(index: usize) -> Option<P> {
+        ALL.get(index).copied()
+    }
+
+    /// The index of a parameter.
+    pub fn index(p: P) -> usize {
+        p as usize
+    }
+
+    /// The values.
+    pub fn values(&self) -> &Params {
+        &self.values
+    }
+
+    /// Notes a value the core accepted.
+    pub fn accepted(&mut self, p: P, value: f64) {
+        // The core checked it; a value it holds is always within the declaration.
+        let _ = self.values.set(p, value);
+    }
+
+    /// Checks a value against the declaration (the core checks again).
+    ///
+    /// # Errors
+    /// The text for a STATUSTEXT: the name, the value and the allowed range.
+    pub fn check(&self, p: P, value: f64) -> Result<(), String> {
+        let mut probe = self.values.clone();
+        probe.set(p, value).map_err(|e| match e {
+            crate::ParamError::OutOfRange {
+                name,
+                min,
+                max,
+                unit,
+                ..
+            } => format!("{name}: {value} outside {min} to {max} {unit}"),
+            other => other.to_string(),
+        })
+    }
+}
+
+impl ParamStore for ParamMirror {
+    fn count(&self) -> usize {
+        ALL.len()
+    }
+
+    fn name(&self, index: usize) -> Option<&str> {
+        Self::param(index).map(|p| p.spec().name)
+    }
+
+    fn index_of(&self, name: &str) -> Option<usize> {
+        P::from_name(name).map(Self::index)
+    }
+
+    fn value(&self, index: usize) -> Option<f32> {
+        Self::param(index).map(|p| self.values.get(p) as f32)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn indices_follow_the_declarations() {
+        let mirror = ParamMirror::new(Params::default());
+        assert_eq!(mirror.count(), ALL.len());
+        for (i, p) in ALL.iter().enumerate() {
+            assert_eq!(mirror.index_of(p.spec().name), Some(i));
+            assert_eq!(mirror.name(i), Some(p.spec().name));
+        }
+        assert!(mirror.name(ALL.len()).is_none());
+    }
+
+    #[test]
+    fn a_refusal_names_the_range() {
+        let mirror = ParamMirror::new(Params::default());
+        let why = mirror.check(P::LOOP_HZ, 5.0).unwrap_err();
+        assert!(why.contains("LOOP_HZ") && why.contains("50") && why.contains("1000"), "{why}");
+        assert!(why.len() <= 50, "fits a STATUSTEXT: {why}");
+        assert!(mirror.check(P::LOOP_HZ, 100.0).is_ok());
+    }
+}
