@@ -7,6 +7,7 @@
 mod address;
 mod error;
 mod framing;
+pub mod gcs;
 mod serial;
 pub mod signing;
 mod tcp;
