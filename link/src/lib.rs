@@ -3,6 +3,10 @@
 //! This crate knows nothing of the robot: it moves MAVLink 2 frames of any dialect over a byte
 //! transport (serial, UDP, TCP) named by an address string, and counts what it had to throw away.
 //! The HAL link to the microcontroller and the ground-station endpoints both stand on it.
+//!
+//! [`signing`] signs and checks MAVLink 2 frames; [`gcs`] holds the ground-station protocol
+//! services (parameters, commands, missions, message intervals, heartbeats) over the common
+//! dialect, as protocol logic only: the owner moves the messages.
 
 mod address;
 mod error;
