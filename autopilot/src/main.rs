@@ -80,9 +80,9 @@ enum Cmd {
         /// Seed of the simulated sensor noise.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// max, or a factor of real time (1.0 is real time).
-        #[arg(long, default_value = "max")]
-        speed: Speed,
+        /// max, or a factor of real time (1.0 is real time). Default: max, or 1.0 with --idle.
+        #[arg(long)]
+        speed: Option<Speed>,
         /// Plant file (TOML); see hal/plants/default.toml.
         #[arg(long)]
         plant: Option<PathBuf>,
@@ -99,6 +99,14 @@ enum Cmd {
         /// MDL_*) to this file: `--params FILE` then skips identifying that plane.
         #[arg(long)]
         save_model: Option<PathBuf>,
+        /// Ground-station endpoint, repeatable: udpout:HOST:PORT, udpin:HOST:PORT,
+        /// tcpin:HOST:PORT or serial:DEV:BAUD (a telemetry radio); `none` for none.
+        #[arg(long, default_value = "udpout:127.0.0.1:14550")]
+        gcs: Vec<String>,
+        /// MAVLink 2 signing key for the ground-station links: a file of 64 hex digits. Unsigned
+        /// messages other than HEARTBEAT and RADIO_STATUS are then dropped and counted.
+        #[arg(long)]
+        gcs_key: Option<PathBuf>,
     },
     /// Run against a board: the robot's microcontroller or the emulated one. With no scenario
     /// flag it stays disarmed.
@@ -135,6 +143,14 @@ enum Cmd {
         /// Write the JSON run report here.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// Ground-station endpoint, repeatable: udpout:HOST:PORT, udpin:HOST:PORT,
+        /// tcpin:HOST:PORT or serial:DEV:BAUD (a telemetry radio); `none` for none.
+        #[arg(long, default_value = "udpout:127.0.0.1:14550")]
+        gcs: Vec<String>,
+        /// MAVLink 2 signing key for the ground-station links: a file of 64 hex digits. Unsigned
+        /// messages other than HEARTBEAT and RADIO_STATUS are then dropped and counted.
+        #[arg(long)]
+        gcs_key: Option<PathBuf>,
     },
     /// Identify the model again, offline, from a recorded IDENTIFY run (the experiment file
     /// `ballbot sitl --identify y --experiment FILE` or an IDENTIFY on the robot wrote).
@@ -204,6 +220,43 @@ fn on_ctrl_c() -> Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
+/// What each ground-station link counted, one line each.
+fn print_links(links: &[autopilot::gcs::LinkReport]) {
+    for l in links {
+        println!(
+            "  ground station {}: {} frames in, {} bad, {} unsigned dropped, {} messages out",
+            l.address, l.frames, l.bad_frames, l.unsigned_dropped, l.sent
+        );
+    }
+}
+
+/// The ground-station endpoints of `--gcs` and `--gcs-key`.
+fn gcs_options(
+    gcs: &[String],
+    key: Option<&PathBuf>,
+    param_file: Option<&PathBuf>,
+) -> Result<autopilot::gcs::GcsOptions> {
+    let endpoints = if gcs.iter().any(|g| g == "none") {
+        if gcs.len() > 1 {
+            anyhow::bail!("--gcs none cannot be combined with other --gcs endpoints");
+        }
+        Vec::new()
+    } else {
+        gcs.iter()
+            .map(|g| g.parse::<link::Address>().with_context(|| format!("--gcs {g}")))
+            .collect::<Result<Vec<_>>>()?
+    };
+    let key = key
+        .map(|path| link::SigningKey::load(path))
+        .transpose()
+        .context("--gcs-key")?;
+    Ok(autopilot::gcs::GcsOptions {
+        endpoints,
+        key,
+        param_file: param_file.cloned(),
+    })
+}
+
 /// The scenario the shortcut flags ask for, if any.
 fn scenario_of(
     balance: Option<BalanceWith>,
@@ -258,7 +311,11 @@ fn main() -> Result<()> {
             initial_tilt,
             report,
             save_model,
+            gcs,
+            gcs_key,
         } => {
+            let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
+            let speed = speed.unwrap_or(if idle { Speed::Factor(1.0) } else { Speed::Max });
             let scenario = if idle {
                 Scenario::Idle
             } else {
@@ -277,8 +334,10 @@ fn main() -> Result<()> {
                 experiment,
                 export_qps,
                 interrupt: Some(on_ctrl_c()?),
+                gcs,
             };
             let done = autopilot::sitl::run_sitl_full(&options)?;
+            print_links(&done.links);
             let report_data = &done.report;
             write_report(report_data, report.as_ref())?;
             if let Some(path) = &save_model {
@@ -299,7 +358,10 @@ fn main() -> Result<()> {
             duration,
             params,
             report,
+            gcs,
+            gcs_key,
         } => {
+            let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
             let address: link::Address = hal.parse()?;
             let params = match &params {
                 Some(path) => Params::load(path)?,
@@ -347,7 +409,14 @@ fn main() -> Result<()> {
                 "ballbot: {} on the board at {address} (Ctrl-C ends the run)",
                 scenario.name()
             );
-            let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
+            let mut hub = autopilot::hub::Hub::default();
+            let stations =
+                autopilot::gcs::GroundStations::start(&gcs, &mut hub, core.params())
+                    .context("cannot open the ground-station endpoints")?;
+            let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
+            let links = stations.finish();
+            let summary = summary?;
+            print_links(&links);
             let report_data =
                 Report::of_run(&summary, &core, 0, scenario.name(), &address.to_string());
             write_report(&report_data, report.as_ref())?;

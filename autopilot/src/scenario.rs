@@ -240,7 +240,9 @@ impl Scenario {
     /// How long it runs by default, s.
     pub fn default_duration(self, params: &Params, known: [bool; 2]) -> f64 {
         match self {
-            Scenario::Idle | Scenario::BalancePid | Scenario::BalanceLqr => 60.0,
+            // Idle waits for a ground station's commands until Ctrl-C (or --duration).
+            Scenario::Idle => f64::INFINITY,
+            Scenario::BalancePid | Scenario::BalanceLqr => 60.0,
             Scenario::Identify(_) => identify_end(params) + HOLD_AFTER,
             _ => {
                 let spec = self.track().expect("a tracking scenario");

@@ -5,6 +5,8 @@ use std::path::PathBuf;
 
 use hal::{Plant, PlantParams, SimBoard};
 
+use crate::gcs::{GcsOptions, GroundStations, LinkReport};
+use crate::hub::Hub;
 use crate::model::PlanarModel;
 use crate::report::{Report, TruthPlane};
 use crate::runtime::{IdentifyConfig, RunConfig, Speed, run};
@@ -35,6 +37,8 @@ pub struct SitlOptions {
     pub export_qps: Option<PathBuf>,
     /// Set to end the run early (Ctrl-C).
     pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Ground-station endpoints (none by default in the library; the CLI opens one).
+    pub gcs: GcsOptions,
 }
 
 impl Default for SitlOptions {
@@ -50,6 +54,7 @@ impl Default for SitlOptions {
             experiment: None,
             export_qps: None,
             interrupt: None,
+            gcs: GcsOptions::default(),
         }
     }
 }
@@ -69,6 +74,9 @@ pub enum SitlError {
     /// The board.
     #[error(transparent)]
     Board(#[from] hal::BoardError),
+    /// A ground-station endpoint.
+    #[error("ground-station link: {0}")]
+    Gcs(#[from] link::LinkError),
 }
 
 /// A lockstep run that balances, excites `planes` (x, y), records the IDENTIFY run into
@@ -110,6 +118,8 @@ pub struct SitlRun {
     pub identifications: Vec<crate::runtime::IdentifyOutcome>,
     /// The parameters at the end (with the plant's wheel latitude).
     pub params: Params,
+    /// What each ground-station link counted.
+    pub links: Vec<LinkReport>,
 }
 
 /// Runs a SITL scenario and returns its report.
@@ -165,7 +175,11 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         interrupt: options.interrupt.clone(),
     };
     let mut board = SimBoard::new(plant);
-    let summary = run(&mut board, &mut core, &config, None, |_, _| {})?;
+    let mut hub = Hub::default();
+    let stations = GroundStations::start(&options.gcs, &mut hub, core.params())?;
+    let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
+    let links = stations.finish();
+    let summary = summary?;
     let plant_name = options
         .plant
         .as_ref()
@@ -190,5 +204,6 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         report,
         identifications: summary.identifications,
         params: core.params().clone(),
+        links,
     })
 }

@@ -79,7 +79,36 @@ pub struct FrameReader<M> {
     end: usize,
     stats: FrameStats,
     verifier: Option<Verifier>,
+    unparsed: [Option<Unparsed>; UNPARSED_KEPT],
     _dialect: PhantomData<fn() -> M>,
+}
+
+/// How many frames that passed the CRC but not the parse a reader keeps for its owner.
+const UNPARSED_KEPT: usize = 4;
+
+/// A frame whose CRC matched but whose payload the dialect could not parse (a value outside an
+/// enum, such as a command id the dialect does not know). Kept so that its sender can still be
+/// answered, for instance a COMMAND_LONG with MAV_RESULT_UNSUPPORTED.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Unparsed {
+    /// The sender.
+    pub header: MavHeader,
+    /// The message id.
+    pub message_id: u32,
+    payload: [u8; 255],
+    len: u8,
+}
+
+impl Unparsed {
+    /// The payload as it came (MAVLink 2 drops trailing zero bytes).
+    pub fn payload(&self) -> &[u8] {
+        &self.payload[..usize::from(self.len)]
+    }
+
+    /// The payload's byte at `offset`, 0 past its end (as MAVLink 2 truncation means).
+    pub fn byte(&self, offset: usize) -> u8 {
+        self.payload().get(offset).copied().unwrap_or(0)
+    }
 }
 
 impl<M: Message> Default for FrameReader<M> {
@@ -97,6 +126,7 @@ impl<M: Message> FrameReader<M> {
             end: 0,
             stats: FrameStats::default(),
             verifier: None,
+            unparsed: [None; UNPARSED_KEPT],
             _dialect: PhantomData,
         }
     }
@@ -107,6 +137,15 @@ impl<M: Message> FrameReader<M> {
     /// clock, so a stream whose first timestamp is more than a minute old is refused.
     pub fn set_signing(&mut self, key: Option<SigningKey>) {
         self.verifier = key.map(|key| Verifier::new(key, signing::timestamp_now()));
+    }
+
+    /// The oldest kept frame that passed the CRC but did not parse (see [`Unparsed`]); at most
+    /// the last few are kept. They are counted in [`FrameStats::bad_payload`] all the same.
+    pub fn take_unparsed(&mut self) -> Option<Unparsed> {
+        let first = self.unparsed.iter().position(Option::is_some)?;
+        let taken = self.unparsed[first].take();
+        self.unparsed[first..].rotate_left(1);
+        taken
     }
 
     /// The counters so far.
@@ -219,7 +258,25 @@ impl<M: Message> FrameReader<M> {
                         signature: check,
                     });
                 }
-                Err(_) => self.stats.bad_payload += 1,
+                Err(_) => {
+                    self.stats.bad_payload += 1;
+                    let payload = &self.buf[self.start - total + HEADER_LEN..][..payload_len];
+                    let mut kept = Unparsed {
+                        header,
+                        message_id: msgid,
+                        payload: [0; 255],
+                        len: payload_len as u8,
+                    };
+                    kept.payload[..payload_len].copy_from_slice(payload);
+                    match self.unparsed.iter_mut().find(|slot| slot.is_none()) {
+                        Some(slot) => *slot = Some(kept),
+                        None => {
+                            // Full: the oldest goes.
+                            self.unparsed.rotate_left(1);
+                            self.unparsed[UNPARSED_KEPT - 1] = Some(kept);
+                        }
+                    }
+                }
             }
         }
     }

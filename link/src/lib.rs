@@ -20,7 +20,7 @@ mod udp;
 
 pub use address::{Address, UdpMode};
 pub use error::LinkError;
-pub use framing::{FrameReader, FrameStats, FrameWriter, Received};
+pub use framing::{FrameReader, FrameStats, FrameWriter, Received, Unparsed};
 pub use serial::SerialTransport;
 pub use signing::{KeyError, SignatureCheck, SigningKey, accept_with_key};
 pub use tcp::TcpTransport;

@@ -2,12 +2,16 @@
 //! the COMMAND_ACK), something the link answers itself (message intervals, requested messages,
 //! the parameter file), or nothing we do (UNSUPPORTED).
 
+// GET_MESSAGE_INTERVAL and REQUEST_AUTOPILOT_CAPABILITIES are superseded by REQUEST_MESSAGE,
+// but pymavlink and older ground stations still send them.
+#![allow(deprecated)]
+
 use link::common::{MavCmd, MavResult};
 use link::gcs::CommandRequest;
 
 use crate::mode::{Command, Outcome};
 use crate::mpc::waypoints::WaypointPath;
-use crate::{Mode, P};
+use crate::Mode;
 
 /// What to do for a command.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,11 +127,6 @@ pub fn result_of(outcomes: &[Outcome]) -> (MavResult, Option<&'static str>) {
         }
     }
     (MavResult::MAV_RESULT_ACCEPTED, None)
-}
-
-/// Parameters a ground station may not load from a file while armed (as PARAM_SET refuses).
-pub fn armed_only_while_disarmed(p: P) -> bool {
-    p == P::WHEEL_LAT_DEG
 }
 
 #[cfg(test)]

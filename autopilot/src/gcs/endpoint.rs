@@ -6,6 +6,9 @@
 //! 50 Hz gives 50 messages per vehicle second); HEARTBEAT is on the wall clock, so a ground
 //! station still sees the vehicle when the board has gone silent.
 
+// PING is superseded by TIMESYNC, but MAVSDK still pings to measure the link.
+#![allow(deprecated)]
+
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -13,11 +16,11 @@ use std::time::{Duration, Instant, SystemTime};
 
 use crossbeam_channel::Receiver;
 use link::common::{
-    MavMessage, MavMissionResult, MavResult, MavSeverity, MissionState, PING_DATA,
+    MavMessage, MavResult, MavSeverity, MissionState, PING_DATA,
 };
 use link::gcs::{
     CommandDedup, CommandRequest, Identity, MissionConfig, MissionEvent, MissionServer,
-    ParamEvent, ParamServer, PeerMonitor, StreamTable,
+    ParamEvent, ParamServer, PeerMonitor, StreamTable, UnknownCommand,
 };
 use link::{FrameReader, FrameWriter, SigningKey, Transport};
 
@@ -251,14 +254,22 @@ impl Endpoint {
         while let Some(received) = self.reader.next_message() {
             self.handle(&received.header, &received.message, now);
         }
-        while let Some(unknown) = self.reader.take_unknown_command() {
+        while let Some(frame) = self.reader.take_unparsed() {
             // A command id the dialect does not know: answer it all the same.
-            self.report.commands += 1;
-            self.out.push(unknown.ack(MavResult::MAV_RESULT_UNSUPPORTED.into()));
+            if let Some(unknown) = UnknownCommand::decode(self.me, &frame) {
+                self.report.commands += 1;
+                self.flush();
+                let ack = unknown.ack(MavResult::MAV_RESULT_UNSUPPORTED as u8);
+                let bytes = self.writer.encode(&ack);
+                match self.transport.send(bytes) {
+                    Ok(()) => self.report.sent += 1,
+                    Err(_) => self.report.send_errors += 1,
+                }
+            }
         }
     }
 
-    fn handle(&mut self, header: &mavlink_header::MavHeader, message: &MavMessage, now: Instant) {
+    fn handle(&mut self, header: &link::mavlink_core::MavHeader, message: &MavMessage, now: Instant) {
         if self.peers.observe(header, message, now) {
             let _ = self.client.commander.notify(Command::GcsHeartbeat);
         }
@@ -825,9 +836,4 @@ impl Endpoint {
             }
         }
     }
-}
-
-/// Makes a mission refusal's result readable (for tests and messages).
-pub fn mission_result_name(result: MavMissionResult) -> String {
-    format!("{result:?}")
 }

@@ -6,6 +6,9 @@
 //! of the y plane (the top leaning toward +y, east) is a positive roll; a tilt of the x plane
 //! (the top leaning toward +x, north) is a negative pitch (nose down).
 
+// PARAM_FLOAT is what pymavlink and MAVSDK look for, though superseded by PARAM_ENCODE_C_CAST.
+#![allow(deprecated)]
+
 use link::common::{
     ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, AVAILABLE_MODES_DATA, CURRENT_MODE_DATA, HEARTBEAT_DATA,
     LOCAL_POSITION_NED_DATA, MavAutopilot, MavMessage, MavModeFlag, MavModeProperty,
@@ -66,11 +69,6 @@ impl Vehicle {
         self.last.map_or(Mode::Idle, |s| s.telemetry.mode)
     }
 
-    /// Whether armed.
-    pub fn armed(&self) -> bool {
-        self.last.is_some_and(|s| s.telemetry.armed)
-    }
-
     /// Vehicle time, ms (the board's clock).
     pub fn time_boot_ms(&self) -> u32 {
         self.last.map_or(0, |s| (s.telemetry.time_us / 1000) as u32)
@@ -78,13 +76,19 @@ impl Vehicle {
 
     /// HEARTBEAT.
     pub fn heartbeat(&self) -> MavMessage {
+        self.heartbeat_as(self.mode())
+    }
+
+    /// HEARTBEAT as of a mode change to `mode` (the next tick sample will say the same).
+    pub fn heartbeat_as(&self, mode: Mode) -> MavMessage {
+        let armed = mode != Mode::Idle;
         let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-        if self.armed() {
+        if armed {
             base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
         }
-        let system_status = if self.critical {
+        let system_status = if self.critical || mode == Mode::Fallen {
             MavState::MAV_STATE_CRITICAL
-        } else if self.armed() {
+        } else if armed {
             MavState::MAV_STATE_ACTIVE
         } else if self.last.is_none() {
             MavState::MAV_STATE_BOOT
@@ -92,7 +96,7 @@ impl Vehicle {
             MavState::MAV_STATE_STANDBY
         };
         MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: self.mode() as u32,
+            custom_mode: mode as u32,
             mavtype: MavType::MAV_TYPE_GROUND_ROVER,
             autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
             base_mode,
@@ -194,7 +198,11 @@ impl Vehicle {
 
     /// CURRENT_MODE.
     pub fn current_mode(&self) -> MavMessage {
-        let mode = self.mode();
+        self.current_mode_as(self.mode())
+    }
+
+    /// CURRENT_MODE as of a mode change to `mode`.
+    pub fn current_mode_as(&self, mode: Mode) -> MavMessage {
         MavMessage::CURRENT_MODE(CURRENT_MODE_DATA {
             custom_mode: mode as u32,
             intended_custom_mode: mode as u32,

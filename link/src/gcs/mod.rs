@@ -28,12 +28,14 @@ mod mission;
 mod params;
 mod peers;
 mod streams;
+mod unknown;
 
 pub use commands::{CommandDedup, CommandPosition, CommandRequest};
 pub use mission::{MissionConfig, MissionEvent, MissionItem, MissionServer, MissionValidator};
 pub use params::{ParamEvent, ParamServer, ParamSetRequest, ParamStore};
 pub use peers::{Peer, PeerMonitor};
 pub use streams::{IntervalError, StreamTable};
+pub use unknown::{RawCommandAck, UnknownCommand};
 
 /// Who this end is on the MAVLink network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
