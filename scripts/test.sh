@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test: formatting, lints, the Rust unit and integration tests, and the interop tests
-# against the real pymavlink (in a virtual environment this script creates in .venv).
+# against the real pymavlink, MAVSDK and MAVProxy (in a virtual environment this script creates
+# in .venv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,6 +15,11 @@ echo "== python interop tests"
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt \
+  -r tests/gcs/requirements.txt
+# MAVProxy without its GUI dependencies (vtk, OpenCV, matplotlib): headless is enough.
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps \
+  -r tests/gcs/requirements-nodeps.txt
 cargo build --quiet --profile test -p hal --bin ballbot-hal-sim
-BALLBOT_BIN_DIR="$PWD/target/debug" .venv/bin/python -m pytest -q tests/python
+cargo build --quiet --profile test -p autopilot --bin ballbot
+BALLBOT_BIN_DIR="$PWD/target/debug" .venv/bin/python -m pytest -q tests/python tests/gcs

@@ -10,7 +10,8 @@ MAV_TYPE_GROUND_ROVER that is ArduRover's table, so MAVProxy calls our modes by 
 names: IDLE (0) "MANUAL", BALANCE (1) "ACRO", IDENTIFY (2) "LEARNING", LQR (3) "STEERING",
 TRACK (4) "HOLD", FALLEN (5) "LOITER". Neither MAVProxy 1.8.75 nor pymavlink reads
 AVAILABLE_MODES or CURRENT_MODE (no reference in their sources), so it cannot learn our names.
-The tests check what MAVProxy really prints.
+The tests check what MAVProxy really prints, and that our mode's own name reaches it: every
+mode change sends a STATUSTEXT ("mode BALANCE"), which MAVProxy prints.
 
 `--cmd` commands run once at start-up, before the link has a peer (udpin learns the address from
 the first packet), so arming is typed on MAVProxy's standard input (a pipe, no terminal).
@@ -118,6 +119,8 @@ def test_mavproxy_arms_and_shows_balance(start_ballbot, mavproxy):
     mp.expect(f"Mode {MAVPROXY_NAME[0]}", 10.0)
     mp.send("arm throttle")  # COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM, param1 = 1
     mp.expect("ARMED", 10.0)
-    mp.expect(f"Mode {MAVPROXY_NAME[1]}", 10.0)  # BALANCE
+    # Our own name comes in the STATUSTEXT every mode change sends (MAVProxy prints them).
+    mp.expect("mode BALANCE", 10.0)
+    mp.expect(f"Mode {MAVPROXY_NAME[1]}", 10.0)  # BALANCE, by ArduRover's name for 1
     mp.send("disarm")
     mp.expect("DISARMED", 10.0)

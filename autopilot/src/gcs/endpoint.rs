@@ -134,6 +134,7 @@ pub struct Endpoint {
     param_file: Option<PathBuf>,
     report: LinkReport,
     last_send_warning: Option<Instant>,
+    last_sent: [Option<Instant>; STREAMS.len()],
     recv_buf: Vec<u8>,
 }
 
@@ -199,6 +200,7 @@ impl Endpoint {
                 ..LinkReport::default()
             },
             last_send_warning: None,
+            last_sent: [None; STREAMS.len()],
             recv_buf: vec![0; 4096],
         }
     }
@@ -804,14 +806,20 @@ impl Endpoint {
         self.streams.due(tick.telemetry.time_us, &mut self.due);
         for k in 0..self.due.len() {
             let id = self.due[k];
-            if id == 0 {
+            if id == 0 || (id == 42 && self.mission_path.is_none()) {
                 continue;
             }
-            if id == 42 && self.mission_path.is_none() {
+            // Faster than real time (SITL at --speed max) a stream is capped at twice its rate
+            // in wall time, so a ground station is not flooded.
+            let slot = STREAMS.iter().position(|(s, _)| *s == id).unwrap_or(0);
+            let interval = self.streams.interval(id).unwrap_or(0).max(0) as u64;
+            let min_gap = Duration::from_micros(interval / 2);
+            if self.last_sent[slot].is_some_and(|at| now.duration_since(at) < min_gap) {
                 continue;
             }
             if let Some(m) = self.build(id) {
                 self.out.push(m);
+                self.last_sent[slot] = Some(now);
             }
         }
     }
