@@ -11,7 +11,6 @@ use crate::control::{
     DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper,
 };
 use crate::design::LqrDesign;
-use crate::identify::experiment::{InnerRecord, LoopRecord};
 use crate::identify::multisine::{self, Multisine, Phases};
 use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome};
 use crate::mpc::reference::Reference;
@@ -263,21 +262,14 @@ impl Core {
         self.excitation.as_ref()
     }
 
-    /// The BALANCE loop as it runs now, for the identification record.
-    pub fn loop_record(&self) -> LoopRecord {
-        let g = &self.gains.balance;
-        LoopRecord {
-            k: g.k,
-            inner: match g.inner {
-                InnerLoop::Pid(pid) => InnerRecord::Pid {
-                    kp: pid.kp,
-                    ki: pid.ki,
-                    kd: pid.kd,
-                },
-                InnerLoop::P(kp) => InnerRecord::P { kp },
-            },
-            u_max: self.gains.u_max,
-        }
+    /// The gains BALANCE (and IDENTIFY) run now, the same for both planes.
+    pub fn balance_gains(&self) -> DoubleLoopGains {
+        self.gains.balance
+    }
+
+    /// The limit on each planar command (`BAL_U_MAX`), steps/s.
+    pub fn command_limit(&self) -> f64 {
+        self.gains.u_max
     }
 
     /// The parameters.

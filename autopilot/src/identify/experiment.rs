@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::multisine::Multisine;
+use crate::control::{DoubleLoopGains, InnerLoop};
 
 /// The inner loop as it ran.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -35,6 +36,24 @@ pub struct LoopRecord {
     pub inner: InnerRecord,
     /// Command limit, steps/s.
     pub u_max: f64,
+}
+
+impl LoopRecord {
+    /// The record of a double loop running `gains` with its commands limited to `u_max`.
+    pub fn of_loop(gains: &DoubleLoopGains, u_max: f64) -> Self {
+        Self {
+            k: gains.k,
+            inner: match gains.inner {
+                InnerLoop::Pid(pid) => InnerRecord::Pid {
+                    kp: pid.kp,
+                    ki: pid.ki,
+                    kd: pid.kd,
+                },
+                InnerLoop::P(kp) => InnerRecord::P { kp },
+            },
+            u_max,
+        }
+    }
 }
 
 /// The excitation as it ran.
@@ -166,5 +185,47 @@ impl Experiment {
             path: path.display().to_string(),
             message: e.to_string(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::PidGains;
+
+    #[test]
+    fn a_pid_double_loop_is_recorded_with_its_gains_and_limit() {
+        let gains = DoubleLoopGains {
+            k: [0.0, 2.0, 1.1, 0.05],
+            inner: InnerLoop::Pid(PidGains {
+                kp: 4000.0,
+                ki: 40000.0,
+                kd: 1.0,
+                integral_limit: 8000.0,
+            }),
+        };
+        let record = LoopRecord::of_loop(&gains, 8000.0);
+        assert_eq!(record.k, gains.k);
+        assert_eq!(
+            record.inner,
+            InnerRecord::Pid {
+                kp: 4000.0,
+                ki: 40000.0,
+                kd: 1.0
+            }
+        );
+        assert_eq!(record.u_max, 8000.0);
+    }
+
+    #[test]
+    fn a_p_inner_loop_is_recorded_as_p() {
+        let gains = DoubleLoopGains {
+            k: [0.0; 4],
+            inner: InnerLoop::P(3000.0),
+        };
+        assert_eq!(
+            LoopRecord::of_loop(&gains, 500.0).inner,
+            InnerRecord::P { kp: 3000.0 }
+        );
     }
 }

@@ -9,7 +9,7 @@ use hal::Plane;
 
 use crate::core::Core;
 use crate::design::ModelSource;
-use crate::identify::experiment::{Experiment, PlaneRecord};
+use crate::identify::experiment::{Experiment, LoopRecord, PlaneRecord};
 use crate::identify::{Identification, IdentifyError, IdentifySettings, identify};
 use crate::model::PlanarModel;
 use crate::{P, Params, TickOutput};
@@ -129,7 +129,10 @@ fn start_recording(core: &Core) -> Experiment {
         .filter(|p| ex.planes[p.index()])
         .map(|p| PlaneRecord {
             plane: p.name().to_string(),
-            controller: Some(core.loop_record()),
+            controller: Some(LoopRecord::of_loop(
+                &core.balance_gains(),
+                core.command_limit(),
+            )),
             multisine: Some(ex.multisine[p.index()].into()),
             d: Vec::with_capacity(capacity),
             x: Vec::with_capacity(capacity),
