@@ -52,9 +52,7 @@ impl Identifier {
             return;
         };
         let excited = ex.planes;
-        let experiment = self
-            .recording
-            .get_or_insert_with(|| start_recording(core));
+        let experiment = self.recording.get_or_insert_with(|| start_recording(core));
         let t = &out.telemetry;
         let planes = Plane::BOTH.into_iter().filter(|p| excited[p.index()]);
         for (plane, record) in planes.zip(&mut experiment.planes) {

@@ -108,7 +108,6 @@ pub struct RunSummary {
     pub mpc_ticks: TickTimes,
 }
 
-
 /// The commands of one tick and where their outcomes go (reused from tick to tick).
 struct Inbox {
     commands: Vec<Command>,
@@ -163,7 +162,10 @@ impl Inbox {
 fn publish_events(hub: Option<&Hub>, t_us: u64, events: &Events) {
     if let Some(hub) = hub {
         for event in events.iter() {
-            hub.publish(&Sample::Event(RunEvent::Core { t_us, event: *event }));
+            hub.publish(&Sample::Event(RunEvent::Core {
+                t_us,
+                event: *event,
+            }));
         }
     }
 }

@@ -5,13 +5,13 @@
 
 use hal::{Board, MotorCommand, Plane};
 
+use crate::TickOutput;
 use crate::core::Core;
 use crate::mode::{Command, Event, FailsafeAction, FailsafeKind, Mode};
 use crate::mpc::metrics::{TrackSample, TrackingReport, measure};
 use crate::mpc::reference::Reference;
 use crate::mpc::{ExportedQp, QpStructure, SolveKind};
 use crate::stats::{CommandHash, Magnitude, TickTimes};
-use crate::TickOutput;
 
 /// A failsafe as it went into the report.
 #[derive(Debug, Clone, Copy, PartialEq)]
