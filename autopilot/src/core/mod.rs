@@ -7,14 +7,12 @@
 use hal::{Kinematics, MotorCommand, PlanarCommand, Plane, SensorFrame, SensorStatus};
 
 use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
-use crate::control::{
-    DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper,
-};
+use crate::control::{DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper};
 use crate::design::LqrDesign;
 use crate::identify::multisine::{self, Multisine, Phases};
 use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome};
-use crate::mpc::reference::Reference;
 use crate::mpc::DualModeMpc;
+use crate::mpc::reference::Reference;
 pub use crate::mpc::tracking::MpcStep;
 use crate::mpc::tracking::{PlaneLoop, Tracker};
 use crate::params::{P, Params};
@@ -355,7 +353,8 @@ impl Core {
         if !self.armed && mode != Mode::Idle {
             return Err(Outcome::NotNow("arm first"));
         }
-        if self.mode == Mode::Fallen {
+        // IDLE is a disarm, which is what ends the FALLEN latch.
+        if self.mode == Mode::Fallen && mode != Mode::Idle {
             return Err(Outcome::NotNow("FALLEN is latched: disarm first"));
         }
         match mode {
@@ -800,3 +799,6 @@ impl Core {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

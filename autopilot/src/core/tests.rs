@@ -1,0 +1,684 @@
+//! The core against hand-made sensor frames: arming, the commander's replies, the mode guards,
+//! the failsafes and TRACK's reference. Each test reads GIVEN / WHEN / THEN.
+
+use hal::{Plant, PlantParams, SensorFrame, SensorStatus};
+
+use super::{Core, TickOutput};
+use crate::design::ModelSource;
+use crate::mode::{Command, Event, FailsafeAction, FailsafeKind, Mode, Outcome};
+use crate::model::PlanarModel;
+use crate::mpc::reference::Reference;
+use crate::mpc::waypoints::WaypointPath;
+use crate::params::{P, Params};
+use crate::runtime::install_model;
+
+/// Frame period at the default `LOOP_HZ`, us.
+const TICK_US: u64 = 5000;
+
+/// What a test drives: a core, the frame it sends next (time advancing one tick per frame).
+struct Rig {
+    core: Core,
+    frame: SensorFrame,
+}
+
+impl Rig {
+    /// A disarmed core with default parameters, upright and still.
+    fn new() -> Self {
+        Self::with(Params::default())
+    }
+
+    /// A disarmed core with these parameters.
+    fn with(params: Params) -> Self {
+        Self {
+            core: Core::new(params),
+            frame: SensorFrame {
+                time_us: 0,
+                tilt: [0.0; 2],
+                tilt_rate: [0.0; 2],
+                yaw_rate: 0.0,
+                trackball: [0; 2],
+                status: SensorStatus(SensorStatus::IMU_OK | SensorStatus::TRACKBALL_OK),
+            },
+        }
+    }
+
+    /// The simulated plant's linearization installed in both planes (LQR and MPC).
+    fn with_model(mut self) -> Self {
+        let truth = Plant::new(PlantParams::default(), 1).linearize();
+        let m = PlanarModel::from_ab(&truth.a, &truth.b);
+        install_model(&mut self.core, [m, m], ModelSource::Truth).expect("the truth designs");
+        self
+    }
+
+    /// One tick with these commands; the outcome of each.
+    fn tick(&mut self, commands: &[Command]) -> (TickOutput, Vec<Outcome>) {
+        self.frame.time_us += TICK_US;
+        let mut outcomes = vec![Outcome::NotNow("no outcome written"); commands.len()];
+        let out = self.core.tick_with(&self.frame, commands, &mut outcomes);
+        (out, outcomes)
+    }
+
+    /// The outcome of one command sent alone.
+    fn send(&mut self, command: Command) -> Outcome {
+        self.tick(&[command]).1[0]
+    }
+
+    /// Ticks without commands.
+    fn idle(&mut self, ticks: usize) -> Vec<TickOutput> {
+        (0..ticks).map(|_| self.tick(&[]).0).collect()
+    }
+
+    /// Armed, in BALANCE.
+    fn armed(mut self) -> Self {
+        assert_eq!(self.send(Command::Arm), Outcome::Accepted);
+        self
+    }
+
+    /// Armed, in `mode`.
+    fn armed_in(self, mode: Mode) -> Self {
+        let mut rig = self.armed();
+        if mode != Mode::Balance {
+            assert_eq!(rig.send(Command::SetMode(mode)), Outcome::Accepted);
+        }
+        rig
+    }
+}
+
+fn params(settings: &[(P, f64)]) -> Params {
+    let mut params = Params::default();
+    for &(p, value) in settings {
+        params.set(p, value).expect("in range");
+    }
+    params
+}
+
+fn failsafes(outputs: &[TickOutput]) -> Vec<(FailsafeKind, FailsafeAction)> {
+    outputs
+        .iter()
+        .flat_map(|o| o.events.iter())
+        .filter_map(|e| match e {
+            Event::Failsafe(kind, action) => Some((*kind, *action)),
+            _ => None,
+        })
+        .collect()
+}
+
+fn has(out: &TickOutput, event: Event) -> bool {
+    out.events.iter().any(|e| *e == event)
+}
+
+// Arming.
+
+#[test]
+fn arming_is_refused_while_tilted_past_arm_tilt() {
+    // GIVEN a body tilted 6 deg, past ARM_TILT_DEG = 5
+    let mut rig = Rig::new();
+    rig.frame.tilt = [0.0, 6f64.to_radians()];
+    // WHEN arming
+    let outcome = rig.send(Command::Arm);
+    // THEN not now, saying why, and still disarmed
+    assert_eq!(
+        outcome,
+        Outcome::NotNow("the body is not near upright (see ARM_TILT_DEG)")
+    );
+    assert!(!rig.core.armed());
+    assert_eq!(rig.core.mode(), Mode::Idle);
+}
+
+#[test]
+fn arming_is_refused_without_a_valid_imu_sample() {
+    // GIVEN a frame whose IMU flag is missing
+    let mut rig = Rig::new();
+    rig.frame.status = SensorStatus(SensorStatus::TRACKBALL_OK);
+    // WHEN arming
+    // THEN not now
+    assert_eq!(
+        rig.send(Command::Arm),
+        Outcome::NotNow("the IMU reports no valid sample")
+    );
+    assert!(!rig.core.armed());
+}
+
+#[test]
+fn arming_enters_balance_and_reports_the_mode_change() {
+    // GIVEN an upright, disarmed core
+    let mut rig = Rig::new();
+    // WHEN arming
+    let (out, outcomes) = rig.tick(&[Command::Arm]);
+    // THEN armed in BALANCE, the change reported, the motors enabled
+    assert_eq!(outcomes, [Outcome::Accepted]);
+    assert!(rig.core.armed());
+    assert_eq!(rig.core.mode(), Mode::Balance);
+    assert!(has(
+        &out,
+        Event::ModeChanged {
+            from: Mode::Idle,
+            to: Mode::Balance
+        }
+    ));
+    assert!(out.motor.enable);
+}
+
+#[test]
+fn the_motors_are_disabled_while_disarmed() {
+    // GIVEN a disarmed core
+    let mut rig = Rig::new();
+    // WHEN it ticks
+    let out = rig.idle(3);
+    // THEN the motor command is off and zero
+    for o in out {
+        assert!(!o.motor.enable);
+        assert_eq!(o.motor.step_rate, [0.0; 3]);
+    }
+}
+
+// The commander.
+
+#[test]
+fn each_command_of_a_tick_gets_its_own_outcome_in_order() {
+    // GIVEN a disarmed core without a model
+    let mut rig = Rig::new();
+    // WHEN four commands arrive in one tick
+    let commands = [
+        Command::Arm,
+        Command::SetMode(Mode::Lqr),
+        Command::SetMode(Mode::Identify),
+        Command::Disarm,
+    ];
+    let (out, outcomes) = rig.tick(&commands);
+    // THEN each has its outcome, in order, and one accepted or refused event
+    assert_eq!(
+        outcomes,
+        [
+            Outcome::Accepted,
+            Outcome::NotNow("LQR needs an accepted model"),
+            Outcome::Accepted,
+            Outcome::Accepted,
+        ]
+    );
+    let replies: Vec<Command> = out
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Accepted(c) | Event::Refused(c, _) => Some(*c),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(replies, commands);
+    assert_eq!(out.events.dropped(), 0);
+    assert!(!rig.core.armed());
+}
+
+#[test]
+fn identify_starts_only_from_balance() {
+    // GIVEN a core holding in LQR
+    let mut rig = Rig::new().with_model().armed_in(Mode::Lqr);
+    // WHEN asked for IDENTIFY
+    // THEN not now
+    assert_eq!(
+        rig.send(Command::SetMode(Mode::Identify)),
+        Outcome::NotNow("IDENTIFY starts from BALANCE")
+    );
+    assert_eq!(rig.core.mode(), Mode::Lqr);
+}
+
+#[test]
+fn identify_from_balance_starts_the_excitation() {
+    // GIVEN a core in BALANCE
+    let mut rig = Rig::new().armed();
+    // WHEN asked for IDENTIFY
+    // THEN it starts, with the excitation of this tick
+    assert_eq!(
+        rig.send(Command::SetMode(Mode::Identify)),
+        Outcome::Accepted
+    );
+    assert_eq!(rig.core.mode(), Mode::Identify);
+    assert_eq!(
+        rig.core.excitation().map(|e| e.start_us),
+        Some(rig.frame.time_us)
+    );
+}
+
+#[test]
+fn lqr_and_track_need_a_model() {
+    // GIVEN a core in BALANCE without a model
+    let mut rig = Rig::new().armed();
+    // WHEN asked for LQR or TRACK
+    // THEN not now
+    assert_eq!(
+        rig.send(Command::SetMode(Mode::Lqr)),
+        Outcome::NotNow("LQR needs an accepted model")
+    );
+    assert_eq!(
+        rig.send(Command::SetMode(Mode::Track)),
+        Outcome::NotNow("TRACK needs an accepted model")
+    );
+    assert_eq!(rig.core.mode(), Mode::Balance);
+}
+
+#[test]
+fn fallen_cannot_be_commanded() {
+    // GIVEN an armed core
+    let mut rig = Rig::new().armed();
+    // WHEN asked for FALLEN
+    // THEN denied
+    assert_eq!(
+        rig.send(Command::SetMode(Mode::Fallen)),
+        Outcome::Denied("FALLEN is entered by the failsafe only")
+    );
+}
+
+#[test]
+fn no_mode_but_idle_is_entered_while_disarmed() {
+    // GIVEN a disarmed core with a model
+    let mut rig = Rig::new().with_model();
+    // WHEN asked for any mode but IDLE
+    // THEN not now: arm first
+    for mode in [
+        Mode::Balance,
+        Mode::Identify,
+        Mode::Lqr,
+        Mode::Track,
+        Mode::Fallen,
+    ] {
+        assert_eq!(
+            rig.send(Command::SetMode(mode)),
+            Outcome::NotNow("arm first"),
+            "{mode:?}"
+        );
+    }
+    assert_eq!(rig.send(Command::SetMode(Mode::Idle)), Outcome::Accepted);
+}
+
+#[test]
+fn idle_disarms() {
+    // GIVEN an armed core
+    let mut rig = Rig::new().armed();
+    // WHEN asked for IDLE
+    let (out, outcomes) = rig.tick(&[Command::SetMode(Mode::Idle)]);
+    // THEN accepted and disarmed, the motors off
+    assert_eq!(outcomes, [Outcome::Accepted]);
+    assert!(!rig.core.armed());
+    assert_eq!(rig.core.mode(), Mode::Idle);
+    assert!(!out.motor.enable);
+}
+
+#[test]
+fn a_reference_outside_track_is_not_now() {
+    // GIVEN a core holding in LQR
+    let mut rig = Rig::new().with_model().armed_in(Mode::Lqr);
+    // WHEN a reference arrives
+    // THEN not now
+    let outcome = rig.send(Command::SetReference(Reference::Hold { at: [0.1, 0.0] }));
+    assert!(matches!(outcome, Outcome::NotNow(_)), "{outcome:?}");
+}
+
+// Parameters.
+
+#[test]
+fn a_parameter_out_of_range_is_denied() {
+    // GIVEN a core
+    let mut rig = Rig::new();
+    // WHEN ARM_TILT_DEG is set past its range
+    // THEN denied, the value kept
+    assert_eq!(
+        rig.send(Command::SetParam(P::ARM_TILT_DEG, 100.0)),
+        Outcome::Denied("value out of the parameter's range")
+    );
+    assert_eq!(rig.core.params().get(P::ARM_TILT_DEG), 5.0);
+}
+
+#[test]
+fn the_wheel_geometry_is_not_changed_while_armed() {
+    // GIVEN an armed core
+    let mut rig = Rig::new().armed();
+    // WHEN WHEEL_LAT_DEG is set
+    // THEN not now, the value kept
+    assert_eq!(
+        rig.send(Command::SetParam(P::WHEEL_LAT_DEG, 40.0)),
+        Outcome::NotNow("the wheel geometry can only change while disarmed")
+    );
+    assert_eq!(rig.core.params().get(P::WHEEL_LAT_DEG), 45.0);
+}
+
+#[test]
+fn a_design_parameter_change_asks_for_a_redesign() {
+    // GIVEN a core
+    let mut rig = Rig::new();
+    // WHEN an LQR weight changes
+    let (out, outcomes) = rig.tick(&[Command::SetParam(P::LQR_R, 1e-3)]);
+    // THEN accepted, and a redesign is asked for
+    assert_eq!(outcomes, [Outcome::Accepted]);
+    assert!(has(&out, Event::RedesignNeeded));
+}
+
+#[test]
+fn a_parameter_that_shapes_no_design_asks_for_no_redesign() {
+    // GIVEN a core
+    let mut rig = Rig::new();
+    // WHEN the arming tilt changes
+    let (out, _) = rig.tick(&[Command::SetParam(P::ARM_TILT_DEG, 3.0)]);
+    // THEN no redesign
+    assert!(!has(&out, Event::RedesignNeeded));
+}
+
+// Failsafes.
+
+#[test]
+fn tilting_past_the_limit_latches_fallen_until_disarmed() {
+    // GIVEN a core balancing
+    let mut rig = Rig::new().armed();
+    // WHEN the body tilts past FS_TILT_DEG = 20
+    rig.frame.tilt = [25f64.to_radians(), 0.0];
+    let out = rig.idle(1);
+    // THEN FALLEN, motors off
+    assert_eq!(
+        failsafes(&out),
+        [(FailsafeKind::TiltLimit, FailsafeAction::MotorsOff)]
+    );
+    assert_eq!(rig.core.mode(), Mode::Fallen);
+    assert!(!out[0].motor.enable);
+    // AND upright again it stays FALLEN and off, refusing other modes
+    rig.frame.tilt = [0.0; 2];
+    for o in rig.idle(3) {
+        assert!(!o.motor.enable);
+        assert_eq!(o.motor.step_rate, [0.0; 3]);
+    }
+    assert_eq!(
+        rig.send(Command::SetMode(Mode::Balance)),
+        Outcome::NotNow("FALLEN is latched: disarm first")
+    );
+    assert_eq!(rig.core.mode(), Mode::Fallen);
+    // AND a disarm ends it
+    assert_eq!(rig.send(Command::Disarm), Outcome::Accepted);
+    assert_eq!(rig.core.mode(), Mode::Idle);
+}
+
+#[test]
+fn idle_ends_a_fallen_latch_as_a_disarm_does() {
+    // GIVEN a core that fell
+    let mut rig = Rig::new().armed();
+    rig.frame.tilt = [25f64.to_radians(), 0.0];
+    rig.idle(1);
+    rig.frame.tilt = [0.0; 2];
+    // WHEN asked for IDLE (a disarm)
+    // THEN accepted and disarmed
+    assert_eq!(rig.send(Command::SetMode(Mode::Idle)), Outcome::Accepted);
+    assert!(!rig.core.armed());
+    assert_eq!(rig.core.mode(), Mode::Idle);
+}
+
+#[test]
+fn terminate_latches_fallen_with_the_motors_off() {
+    // GIVEN a core balancing
+    let mut rig = Rig::new().armed();
+    // WHEN a flight termination arrives
+    let (out, outcomes) = rig.tick(&[Command::Terminate]);
+    // THEN FALLEN, motors off, still armed until disarmed
+    assert_eq!(outcomes, [Outcome::Accepted]);
+    assert_eq!(
+        failsafes(&[out]),
+        [(FailsafeKind::Terminated, FailsafeAction::MotorsOff)]
+    );
+    assert_eq!(rig.core.mode(), Mode::Fallen);
+    assert!(!out.motor.enable);
+    assert!(rig.core.armed());
+    assert!(rig.idle(2).iter().all(|o| !o.motor.enable));
+}
+
+#[test]
+fn a_gap_in_the_frames_disarms() {
+    // GIVEN a core balancing
+    let mut rig = Rig::new().armed();
+    // WHEN the next frame comes 60 ms late (FS_HAL_TO_MS = 50)
+    rig.frame.time_us += 60_000;
+    let out = rig.idle(1);
+    // THEN disarmed, motors off
+    assert_eq!(
+        failsafes(&out),
+        [(FailsafeKind::HalTimeout, FailsafeAction::Disarm)]
+    );
+    assert!(!rig.core.armed());
+    assert!(!out[0].motor.enable);
+}
+
+#[test]
+fn a_gap_within_the_timeout_does_not_disarm() {
+    // GIVEN a core balancing
+    let mut rig = Rig::new().armed();
+    // WHEN the next frame comes 40 ms late
+    rig.frame.time_us += 40_000;
+    let out = rig.idle(1);
+    // THEN it goes on
+    assert!(failsafes(&out).is_empty());
+    assert!(rig.core.armed());
+}
+
+#[test]
+fn a_non_finite_frame_sends_zero_and_refuses_its_commands() {
+    // GIVEN a core balancing
+    let mut rig = Rig::new().armed();
+    // WHEN a frame with a NaN tilt rate comes with two commands
+    rig.frame.tilt_rate = [f64::NAN, 0.0];
+    let commands = [Command::SetMode(Mode::Identify), Command::GcsHeartbeat];
+    let (out, outcomes) = rig.tick(&commands);
+    // THEN the motors get zero, both commands are refused (not dropped), the failsafe reported
+    let why = "the sensor frame was not finite: try again";
+    assert_eq!(out.motor.step_rate, [0.0; 3]);
+    assert_eq!(outcomes, [Outcome::NotNow(why); 2]);
+    for command in commands {
+        assert!(has(&out, Event::Refused(command, why)));
+    }
+    assert_eq!(
+        failsafes(&[out]),
+        [(FailsafeKind::NonFiniteInput, FailsafeAction::ZeroCommand)]
+    );
+    assert_eq!(rig.core.mode(), Mode::Balance);
+}
+
+#[test]
+fn non_finite_frames_for_fs_nan_ticks_disarm() {
+    // GIVEN a core balancing, FS_NAN_TICKS = 3
+    let mut rig = Rig::with(params(&[(P::FS_NAN_TICKS, 3.0)])).armed();
+    // WHEN three frames in a row are not finite
+    rig.frame.yaw_rate = f64::INFINITY;
+    let out = rig.idle(3);
+    // THEN zero commands, then disarmed on the third
+    assert_eq!(
+        failsafes(&out),
+        [
+            (FailsafeKind::NonFiniteInput, FailsafeAction::ZeroCommand),
+            (FailsafeKind::NonFiniteInput, FailsafeAction::Disarm),
+        ]
+    );
+    assert!(!rig.core.armed());
+}
+
+// The ground-station failsafe.
+
+/// A core with `FS_GCS_TO = 1` s and this action that saw a heartbeat this tick.
+fn heard_from_ground_station(action: f64, model: bool) -> Rig {
+    let rig = Rig::with(params(&[(P::FS_GCS_TO, 1.0), (P::FS_GCS_ACT, action)]));
+    let mut rig = if model { rig.with_model() } else { rig };
+    rig = rig.armed();
+    assert_eq!(rig.send(Command::GcsHeartbeat), Outcome::Accepted);
+    rig
+}
+
+/// Ticks for one second after the heartbeat (nothing fires), then one more tick.
+fn one_second_and_a_tick(rig: &mut Rig) -> Vec<TickOutput> {
+    let quiet = rig.idle(200);
+    assert!(failsafes(&quiet).is_empty(), "{:?}", failsafes(&quiet));
+    rig.idle(1)
+}
+
+#[test]
+fn ground_station_loss_with_report_only_reports_once() {
+    // GIVEN FS_GCS_ACT = 0 and a heartbeat heard, in BALANCE
+    let mut rig = heard_from_ground_station(0.0, false);
+    // WHEN none follows for 1 s and a tick
+    let out = one_second_and_a_tick(&mut rig);
+    // THEN reported, the mode kept, and not again
+    assert_eq!(
+        failsafes(&out),
+        [(FailsafeKind::GcsLost, FailsafeAction::Report)]
+    );
+    assert_eq!(rig.core.mode(), Mode::Balance);
+    assert!(failsafes(&rig.idle(400)).is_empty());
+}
+
+#[test]
+fn ground_station_loss_holds_in_lqr_with_a_model() {
+    // GIVEN FS_GCS_ACT = 1, a model, a heartbeat heard, in BALANCE
+    let mut rig = heard_from_ground_station(1.0, true);
+    // WHEN none follows for 1 s and a tick
+    let out = one_second_and_a_tick(&mut rig);
+    // THEN it holds in LQR
+    assert_eq!(
+        failsafes(&out),
+        [(FailsafeKind::GcsLost, FailsafeAction::Hold)]
+    );
+    assert_eq!(rig.core.mode(), Mode::Lqr);
+    assert!(failsafes(&rig.idle(400)).is_empty());
+}
+
+#[test]
+fn ground_station_loss_holds_in_balance_without_a_model() {
+    // GIVEN FS_GCS_ACT = 1, no model, IDENTIFY running after a heartbeat
+    let mut rig = heard_from_ground_station(1.0, false);
+    assert_eq!(
+        rig.send(Command::SetMode(Mode::Identify)),
+        Outcome::Accepted
+    );
+    // WHEN none follows for 1 s and a tick (the tick above counted)
+    let quiet = rig.idle(199);
+    assert!(failsafes(&quiet).is_empty());
+    let out = rig.idle(1);
+    // THEN it holds in BALANCE
+    assert_eq!(
+        failsafes(&out),
+        [(FailsafeKind::GcsLost, FailsafeAction::Hold)]
+    );
+    assert_eq!(rig.core.mode(), Mode::Balance);
+}
+
+#[test]
+fn ground_station_loss_can_disarm() {
+    // GIVEN FS_GCS_ACT = 2 and a heartbeat heard
+    let mut rig = heard_from_ground_station(2.0, false);
+    // WHEN none follows for 1 s and a tick
+    let out = one_second_and_a_tick(&mut rig);
+    // THEN disarmed
+    assert_eq!(
+        failsafes(&out),
+        [(FailsafeKind::GcsLost, FailsafeAction::Disarm)]
+    );
+    assert!(!rig.core.armed());
+    assert!(!out[0].motor.enable);
+}
+
+#[test]
+fn no_ground_station_failsafe_without_a_heartbeat_ever_seen() {
+    // GIVEN FS_GCS_TO = 1 and no heartbeat ever
+    let mut rig = Rig::with(params(&[(P::FS_GCS_TO, 1.0), (P::FS_GCS_ACT, 2.0)])).armed();
+    // WHEN two seconds pass
+    // THEN nothing fires
+    assert!(failsafes(&rig.idle(400)).is_empty());
+    assert!(rig.core.armed());
+}
+
+#[test]
+fn no_ground_station_failsafe_when_it_is_off() {
+    // GIVEN FS_GCS_TO = 0 and a heartbeat heard
+    let mut rig = Rig::with(params(&[(P::FS_GCS_TO, 0.0), (P::FS_GCS_ACT, 2.0)])).armed();
+    rig.send(Command::GcsHeartbeat);
+    // WHEN two seconds pass
+    // THEN nothing fires
+    assert!(failsafes(&rig.idle(400)).is_empty());
+    assert!(rig.core.armed());
+}
+
+#[test]
+fn a_new_heartbeat_rearms_the_ground_station_failsafe() {
+    // GIVEN the failsafe fired once (report only)
+    let mut rig = heard_from_ground_station(0.0, false);
+    one_second_and_a_tick(&mut rig);
+    // WHEN a heartbeat comes back and then stops again
+    assert_eq!(rig.send(Command::GcsHeartbeat), Outcome::Accepted);
+    let out = one_second_and_a_tick(&mut rig);
+    // THEN it fires again
+    assert_eq!(
+        failsafes(&out),
+        [(FailsafeKind::GcsLost, FailsafeAction::Report)]
+    );
+}
+
+#[test]
+fn heartbeats_keep_the_ground_station_failsafe_quiet() {
+    // GIVEN FS_GCS_TO = 1 and heartbeats every half second
+    let mut rig = heard_from_ground_station(2.0, false);
+    // WHEN three seconds pass
+    for _ in 0..6 {
+        assert!(failsafes(&rig.idle(99)).is_empty());
+        rig.send(Command::GcsHeartbeat);
+    }
+    // THEN nothing fired
+    assert!(rig.core.armed());
+}
+
+// TRACK.
+
+#[test]
+fn a_path_from_lqr_enters_track_and_its_reference_moves_along_it() {
+    // GIVEN a core holding in LQR with a model, at the origin
+    let mut rig = Rig::new().with_model().armed_in(Mode::Lqr);
+    // WHEN a path of two 10 cm legs at 0.1 m/s arrives
+    let path =
+        WaypointPath::new([0.0; 2], &[[0.1, 0.0], [0.1, 0.1]], 0.1, 0.0, 0.0).expect("a path");
+    let (out, outcomes) = rig.tick(&[Command::FlyPath(path)]);
+    // THEN TRACK, starting where the ball is
+    assert_eq!(outcomes, [Outcome::Accepted]);
+    assert_eq!(rig.core.mode(), Mode::Track);
+    assert!(has(
+        &out,
+        Event::ModeChanged {
+            from: Mode::Lqr,
+            to: Mode::Track
+        }
+    ));
+    assert_eq!(out.telemetry.waypoints_reached, 0);
+    // AND as vehicle time passes the reference moves toward the first waypoint, then reaches
+    // both
+    let half = rig.idle(100);
+    let reference = half.last().expect("ticks").telemetry.reference;
+    assert!(
+        (reference[0] - 0.05).abs() < 0.002 && reference[1].abs() < 1e-9,
+        "{reference:?}"
+    );
+    assert!(
+        half.windows(2)
+            .all(|w| { w[1].telemetry.reference[0] >= w[0].telemetry.reference[0] })
+    );
+    assert_eq!(half.last().expect("ticks").telemetry.waypoints_reached, 0);
+    let first = rig.idle(101);
+    assert_eq!(first.last().expect("ticks").telemetry.waypoints_reached, 1);
+    let second = rig.idle(200);
+    let end = second.last().expect("ticks").telemetry;
+    assert_eq!(end.waypoints_reached, 2);
+    assert!((end.reference[0] - 0.1).abs() < 1e-9 && (end.reference[1] - 0.1).abs() < 1e-9);
+    assert_eq!(rig.core.mode(), Mode::Track);
+}
+
+#[test]
+fn a_path_without_a_model_is_not_now() {
+    // GIVEN a core in BALANCE without a model
+    let mut rig = Rig::new().armed();
+    // WHEN a path arrives
+    let path = WaypointPath::new([0.0; 2], &[[0.1, 0.0]], 0.1, 0.0, 0.0).expect("a path");
+    // THEN not now, still in BALANCE
+    assert_eq!(
+        rig.send(Command::FlyPath(path)),
+        Outcome::NotNow("TRACK needs an accepted model")
+    );
+    assert_eq!(rig.core.mode(), Mode::Balance);
+}
