@@ -61,6 +61,9 @@ pub struct TickSample {
 
 /// What the run reports besides ticks.
 #[derive(Debug, Clone)]
+// A core event (a command carries its waypoint path inline) is copied by value into each
+// queue, as a tick sample is: boxing it would allocate for every event.
+#[allow(clippy::large_enum_variant)]
 pub enum RunEvent {
     /// The core reported an event at vehicle time `t_us`.
     Core {
