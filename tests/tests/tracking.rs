@@ -18,11 +18,11 @@ fn track(spec: TrackSpec, seed: u64) -> (TrackingReport, autopilot::report::Repo
     assert!(!report.fallen, "fell");
     assert_eq!(report.final_mode, "TRACK");
     assert!(
-        report.identification.iter().all(|i| i["accepted"] == true),
+        report.identification.iter().all(|i| i.accepted()),
         "{:?}",
         report.identification
     );
-    let tracking: TrackingReport = serde_json::from_value(report.tracking[0].clone()).unwrap();
+    let tracking = report.tracking[0].clone();
     (tracking, report)
 }
 
@@ -43,7 +43,7 @@ fn a_20_cm_smooth_step_settles_within_1_cm_in_5_s() {
         t.max_speed_mps
     );
     let mpc = report.mpc.unwrap();
-    assert_eq!(mpc["failures"], 0);
+    assert_eq!(mpc.failures, 0);
 }
 
 #[test]

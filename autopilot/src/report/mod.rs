@@ -6,25 +6,26 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::design::LqrDesign;
-use crate::runtime::{IdentifyOutcome, RunSummary};
+use crate::mpc::metrics::TrackingReport;
+use crate::runtime::RunSummary;
 
-/// The report's `identification` entries.
-pub fn identification_entries(outcomes: &[IdentifyOutcome]) -> Vec<serde_json::Value> {
-    outcomes
-        .iter()
-        .map(|o| match &o.result {
-            Ok(id) => serde_json::to_value(id).expect("an identification serializes"),
-            Err(e) => serde_json::json!({
-                "plane": o.plane,
-                "accepted": false,
-                "reason": e.to_string(),
-            }),
-        })
-        .collect()
+mod identification;
+mod mpc;
+
+pub use identification::{IdentificationEntry, IdentificationFailure, identification_entries};
+pub use mpc::MpcReport;
+
+fn fmt_num(x: f64) -> String {
+    // Non-finite numbers are `null` in the JSON.
+    if x.is_finite() {
+        format!("{x:.4}")
+    } else {
+        "-".to_string()
+    }
 }
 
-fn fmt_num(v: &serde_json::Value) -> String {
-    v.as_f64().map_or("-".to_string(), |x| format!("{x:.4}"))
+fn fmt_opt(x: Option<f64>) -> String {
+    x.map_or("-".to_string(), fmt_num)
 }
 
 /// Balance quality after settling.
@@ -155,14 +156,16 @@ pub struct Report {
     pub balance: BalanceReport,
     /// SITL: the plant's linearization per plane.
     pub truth: Option<BTreeMap<String, TruthPlane>>,
-    /// Identification results.
-    pub identification: Vec<serde_json::Value>,
+    /// Identification results, one per identified plane.
+    pub identification: Vec<IdentificationEntry>,
+    /// Identification workers that failed (panicked), with the message.
+    pub identification_failures: Vec<String>,
     /// LQR designs per plane.
     pub lqr: BTreeMap<String, LqrReport>,
     /// Tracking results.
-    pub tracking: Vec<serde_json::Value>,
-    /// MPC statistics.
-    pub mpc: Option<serde_json::Value>,
+    pub tracking: Vec<TrackingReport>,
+    /// MPC statistics (when the MPC solved).
+    pub mpc: Option<MpcReport>,
     /// Tick timing.
     pub tick: TickReport,
     /// Failsafes that fired.
@@ -171,13 +174,15 @@ pub struct Report {
     pub refusals: Vec<RefusalReport>,
     /// Frames that did not arrive in time.
     pub frame_timeouts: u64,
+    /// Telemetry samples the run's clients were too slow to take.
+    pub hub_dropped: u64,
     /// Path of the flight log (none yet in this build).
     pub log: Option<String>,
 }
 
 impl Report {
-    /// A run's report: the summary's figures, and what the core ended with (identifications,
-    /// tracking, MPC counts, the LQR of each plane). SITL adds the truth.
+    /// A run's report: the summary's figures and the LQR of each plane the core ended with.
+    /// SITL adds the truth.
     pub fn of_run(
         summary: &RunSummary,
         core: &crate::Core,
@@ -186,23 +191,6 @@ impl Report {
         plant: &str,
     ) -> Self {
         let mut report = Self::from_summary(summary, seed, mission, plant);
-        report.identification = identification_entries(&summary.identifications);
-        if let Some(tracking) = &summary.tracking {
-            report
-                .tracking
-                .push(serde_json::to_value(tracking).expect("a tracking report serializes"));
-        }
-        if summary.mpc_counts.solves > 0 {
-            report.mpc = Some(serde_json::json!({
-                "solves": summary.mpc_counts.solves,
-                "failures": summary.mpc_counts.failures,
-                "constrained": summary.mpc_counts.constrained,
-                "clarabel": summary.mpc_counts.clarabel,
-                "solve_us_p50": summary.mpc_ticks.quantile(0.5),
-                "solve_us_p99": summary.mpc_ticks.quantile(0.99),
-                "timing": "wall time of the control ticks that ran an MPC solve (one or two planes)",
-            }));
-        }
         for plane in hal::Plane::BOTH {
             if let Some(design) = core.lqr(plane) {
                 report
@@ -213,7 +201,7 @@ impl Report {
         report
     }
 
-    /// The parts a run summary fills.
+    /// The parts a run summary fills (all but the LQRs and the truth).
     pub fn from_summary(summary: &RunSummary, seed: u64, mission: &str, plant: &str) -> Self {
         Self {
             version: 1,
@@ -235,10 +223,11 @@ impl Report {
                 unexcited_rms_tilt_deg: summary.tilt_unexcited_deg.rms(),
             },
             truth: None,
-            identification: Vec::new(),
+            identification: identification_entries(&summary.identifications),
+            identification_failures: summary.identification_failures.clone(),
             lqr: BTreeMap::new(),
-            tracking: Vec::new(),
-            mpc: None,
+            tracking: summary.tracking.iter().cloned().collect(),
+            mpc: MpcReport::of(summary),
             tick: TickReport {
                 us_p50: summary.tick.quantile(0.5),
                 us_p99: summary.tick.quantile(0.99),
@@ -263,6 +252,7 @@ impl Report {
                 })
                 .collect(),
             frame_timeouts: summary.frame_timeouts,
+            hub_dropped: summary.hub_dropped,
             log: None,
         }
     }
@@ -295,20 +285,22 @@ impl Report {
         }
         out.push('\n');
         for id in &self.identification {
-            let fit = &id["fit_percent"];
+            let fits = id.fits();
             out.push_str(&format!(
                 "  identification {}: accepted {} ({}), fits {} / {} / {} %, p = {}\n",
-                id["plane"].as_str().unwrap_or("?"),
-                id["accepted"],
-                id["reason"].as_str().unwrap_or(""),
-                fmt_num(&fit["tilt"]),
-                fmt_num(&fit["pos_rate"]),
-                fmt_num(&fit["tilt_rate"]),
-                id["p"]
-                    .as_array()
-                    .map(|p| p.iter().map(fmt_num).collect::<Vec<_>>().join(", "))
+                id.plane(),
+                id.accepted(),
+                id.reason(),
+                fmt_opt(fits.map(|f| f.tilt)),
+                fmt_opt(fits.map(|f| f.pos_rate)),
+                fmt_opt(fits.map(|f| f.tilt_rate)),
+                id.p()
+                    .map(|p| p.map(fmt_num).join(", "))
                     .unwrap_or_default()
             ));
+        }
+        for failure in &self.identification_failures {
+            out.push_str(&format!("  {failure}\n"));
         }
         for (plane, lqr) in &self.lqr {
             out.push_str(&format!(
@@ -319,34 +311,34 @@ impl Report {
             ));
         }
         for t in &self.tracking {
-            let kind = t["kind"].as_str().unwrap_or("?");
-            let what = match kind {
+            let what = match t.kind.as_str() {
                 "smooth-step" => format!(
                     "{} m in {}: within 1 cm after {} s, overshoot {} %",
-                    fmt_num(&t["distance_m"]),
-                    t["axis"].as_str().unwrap_or("?"),
-                    fmt_num(&t["settle_s"]),
-                    fmt_num(&t["overshoot_percent"]),
+                    fmt_num(t.distance_m),
+                    t.axis.as_deref().unwrap_or("?"),
+                    fmt_opt(t.settle_s),
+                    fmt_opt(t.overshoot_percent),
                 ),
-                "hold" => format!("rms drift {} m", fmt_num(&t["rms_error_m"])),
+                "hold" => format!("rms drift {} m", fmt_num(t.rms_error_m)),
                 _ => format!(
                     "({} m): rms cross-track {} m, max {} m",
-                    fmt_num(&t["distance_m"]),
-                    fmt_num(&t["rms_error_m"]),
-                    fmt_num(&t["max_error_m"]),
+                    fmt_num(t.distance_m),
+                    fmt_num(t.rms_error_m),
+                    fmt_num(t.max_error_m),
                 ),
             };
             out.push_str(&format!(
-                "  tracking {kind} {what}; final error {} m, max tilt {} deg, max speed {} m/s\n",
-                fmt_num(&t["final_error_m"]),
-                fmt_num(&t["max_abs_tilt_deg"]),
-                fmt_num(&t["max_speed_mps"]),
+                "  tracking {} {what}; final error {} m, max tilt {} deg, max speed {} m/s\n",
+                t.kind,
+                fmt_opt(t.final_error_m),
+                fmt_num(t.max_abs_tilt_deg),
+                fmt_num(t.max_speed_mps),
             ));
         }
         if let Some(m) = &self.mpc {
             out.push_str(&format!(
                 "  mpc: {} solves, {} constrained ({} by clarabel), {} failed; tick with solve median {} us, p99 {} us\n",
-                m["solves"], m["constrained"], m["clarabel"], m["failures"], fmt_num(&m["solve_us_p50"]), fmt_num(&m["solve_us_p99"])
+                m.solves, m.constrained, m.clarabel, m.failures, fmt_num(m.solve_us_p50), fmt_num(m.solve_us_p99)
             ));
         }
         out.push_str(&format!(
@@ -357,6 +349,12 @@ impl Report {
             out.push_str(&format!(
                 "  failsafe at {:.2} s: {} -> {}\n",
                 f.t, f.kind, f.action
+            ));
+        }
+        if self.hub_dropped > 0 {
+            out.push_str(&format!(
+                "  {} telemetry samples dropped: a client was too slow to take them\n",
+                self.hub_dropped
             ));
         }
         for r in &self.refusals {
@@ -372,3 +370,6 @@ impl Report {
         out
     }
 }
+
+#[cfg(test)]
+mod tests;
