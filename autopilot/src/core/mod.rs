@@ -7,15 +7,12 @@
 use hal::{Kinematics, MotorCommand, PlanarCommand, Plane, SensorFrame, SensorStatus};
 
 use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
-use crate::control::{
-    DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper,
-};
+use crate::control::{DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper};
 use crate::design::LqrDesign;
-use crate::identify::experiment::{InnerRecord, LoopRecord};
 use crate::identify::multisine::{self, Multisine, Phases};
 use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome};
-use crate::mpc::reference::Reference;
 use crate::mpc::DualModeMpc;
+use crate::mpc::reference::Reference;
 pub use crate::mpc::tracking::MpcStep;
 use crate::mpc::tracking::{PlaneLoop, Tracker};
 use crate::params::{P, Params};
@@ -263,21 +260,14 @@ impl Core {
         self.excitation.as_ref()
     }
 
-    /// The BALANCE loop as it runs now, for the identification record.
-    pub fn loop_record(&self) -> LoopRecord {
-        let g = &self.gains.balance;
-        LoopRecord {
-            k: g.k,
-            inner: match g.inner {
-                InnerLoop::Pid(pid) => InnerRecord::Pid {
-                    kp: pid.kp,
-                    ki: pid.ki,
-                    kd: pid.kd,
-                },
-                InnerLoop::P(kp) => InnerRecord::P { kp },
-            },
-            u_max: self.gains.u_max,
-        }
+    /// The gains BALANCE (and IDENTIFY) run now, the same for both planes.
+    pub fn balance_gains(&self) -> DoubleLoopGains {
+        self.gains.balance
+    }
+
+    /// The limit on each planar command (`BAL_U_MAX`), steps/s.
+    pub fn command_limit(&self) -> f64 {
+        self.gains.u_max
     }
 
     /// The parameters.
@@ -363,7 +353,8 @@ impl Core {
         if !self.armed && mode != Mode::Idle {
             return Err(Outcome::NotNow("arm first"));
         }
-        if self.mode == Mode::Fallen {
+        // IDLE is a disarm, which is what ends the FALLEN latch.
+        if self.mode == Mode::Fallen && mode != Mode::Idle {
             return Err(Outcome::NotNow("FALLEN is latched: disarm first"));
         }
         match mode {
@@ -808,3 +799,6 @@ impl Core {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;
