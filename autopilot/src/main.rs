@@ -243,7 +243,10 @@ fn gcs_options(
         Vec::new()
     } else {
         gcs.iter()
-            .map(|g| g.parse::<link::Address>().with_context(|| format!("--gcs {g}")))
+            .map(|g| {
+                g.parse::<link::Address>()
+                    .with_context(|| format!("--gcs {g}"))
+            })
             .collect::<Result<Vec<_>>>()?
     };
     let key = key
@@ -410,15 +413,15 @@ fn main() -> Result<()> {
                 scenario.name()
             );
             let mut hub = autopilot::hub::Hub::default();
-            let stations =
-                autopilot::gcs::GroundStations::start(&gcs, &mut hub, core.params())
-                    .context("cannot open the ground-station endpoints")?;
+            let stations = autopilot::gcs::GroundStations::start(&gcs, &mut hub, core.params())
+                .context("cannot open the ground-station endpoints")?;
             let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
             let links = stations.finish();
             let summary = summary?;
             print_links(&links);
-            let report_data =
+            let mut report_data =
                 Report::of_run(&summary, &core, 0, scenario.name(), &address.to_string());
+            report_data.gcs = links;
             write_report(&report_data, report.as_ref())?;
             let stats = board.stats();
             println!(

@@ -196,6 +196,7 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         B: truth.b,
         p: truth.paper_parameters(),
     };
+    report.gcs = links.clone();
     report.truth = Some(BTreeMap::from([
         ("x".to_string(), truth_plane.clone()),
         ("y".to_string(), truth_plane),

@@ -195,7 +195,15 @@ fn identify_repeats_the_identification_offline_from_the_experiment_file() {
 
 /// The report with its wall-clock fields taken out.
 fn without_wall_clock(mut r: serde_json::Value) -> serde_json::Value {
-    for field in ["wall_seconds", "realtime_factor", "tick", "mpc"] {
+    // The ground-station link counters depend on how fast its thread ran beside the loop.
+    for field in [
+        "wall_seconds",
+        "realtime_factor",
+        "tick",
+        "mpc",
+        "gcs",
+        "hub_dropped",
+    ] {
         r.as_object_mut().unwrap().remove(field);
     }
     for id in r["identification"].as_array_mut().unwrap() {

@@ -1,14 +1,16 @@
 //! The control tick allocates nothing: BALANCE, LQR, and TRACK with the MPC's constrained
-//! solves (the active-set path) included. Counted by a global allocator that counts only on the
-//! thread that asked for it. One test in this binary, so no other test's allocations mix in.
+//! solves (the active-set path) included; nor does the hub's side of a tick (taking requests,
+//! answering them, publishing samples to a slow client). Counted by a global allocator that
+//! counts only on the thread that asked for it, so the tests do not mix.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use autopilot::hub::{Hub, RunEvent, Sample, TickSample};
 use autopilot::mpc::SolveKind;
 use autopilot::mpc::reference::Reference;
-use autopilot::{Command, Mode};
+use autopilot::{Command, Event, Mode, Outcome};
 use hal::{Board, Plane, SimBoard};
 
 struct Counting;
@@ -101,4 +103,55 @@ fn the_control_tick_allocates_nothing_in_any_mode() {
         allocations_by_mode.is_empty(),
         "ticks that allocated (tick, mode, allocations): {allocations_by_mode:?}"
     );
+}
+
+#[test]
+fn the_hub_takes_and_publishes_without_allocating() {
+    let plant = tests::plant_at([0.0, 0.0], 1);
+    let mut core = autopilot::Core::new(autopilot::Params::default());
+    let mut board = SimBoard::new(plant);
+    let frame = board.read_frame().unwrap();
+    let out = core.tick(&frame, &[]);
+    let mut hub = Hub::new(64);
+    let slow = hub.connect(8);
+    let commander = hub.commander();
+    let replies: Vec<_> = (0..16)
+        .map(|_| commander.send(Command::GcsHeartbeat).unwrap())
+        .collect();
+    let sample = Sample::Tick(TickSample {
+        telemetry: out.telemetry,
+        sensors: frame.status,
+        tick_us: 1.0,
+        budget_us: 5000.0,
+        board: Default::default(),
+    });
+    let event = Sample::Event(RunEvent::Core {
+        t_us: frame.time_us,
+        event: Event::Refused(Command::Arm, "arm first"),
+    });
+
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    COUNTING.with(|c| c.set(true));
+    let mut answered = 0;
+    while let Some(request) = hub.next_request() {
+        if let Some(reply) = request.reply {
+            answered += usize::from(reply.try_send(Outcome::Accepted).is_ok());
+        }
+    }
+    for _ in 0..100 {
+        hub.publish(&sample);
+        hub.publish(&event);
+    }
+    COUNTING.with(|c| c.set(false));
+    let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+
+    assert_eq!(allocated, 0, "the hub allocated {allocated} times");
+    assert_eq!(answered, 16);
+    assert!(
+        replies
+            .iter()
+            .all(|r| r.try_recv() == Ok(Outcome::Accepted))
+    );
+    assert_eq!(slow.samples.len(), 8, "the slow client's queue is full");
+    assert_eq!(slow.dropped(), 192, "the rest was dropped and counted");
 }

@@ -9,9 +9,9 @@
 use link::common::{MavCmd, MavResult};
 use link::gcs::CommandRequest;
 
+use crate::Mode;
 use crate::mode::{Command, Outcome};
 use crate::mpc::waypoints::WaypointPath;
-use crate::Mode;
 
 /// What to do for a command.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,8 +57,8 @@ pub fn plan(request: &CommandRequest, context: Context) -> Plan {
     let [p1, p2, ..] = request.params;
     match request.command {
         MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => match p1 {
-            v if v == 1.0 => Plan::Core(vec![Command::Arm]),
-            v if v == 0.0 => Plan::Core(vec![Command::Disarm]),
+            1.0 => Plan::Core(vec![Command::Arm]),
+            0.0 => Plan::Core(vec![Command::Disarm]),
             _ => denied("arm: param1 must be 0 or 1"),
         },
         MavCmd::MAV_CMD_DO_SET_MODE => {
@@ -90,8 +90,8 @@ pub fn plan(request: &CommandRequest, context: Context) -> Plan {
             }
         }
         MavCmd::MAV_CMD_PREFLIGHT_STORAGE => match p1 {
-            v if v == 0.0 => Plan::LoadParams,
-            v if v == 1.0 => Plan::SaveParams,
+            0.0 => Plan::LoadParams,
+            1.0 => Plan::SaveParams,
             _ => unsupported(),
         },
         MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => match whole(p1) {
@@ -188,9 +188,15 @@ mod tests {
     fn the_first_refusal_decides_the_ack() {
         assert_eq!(
             result_of(&[Outcome::Accepted, Outcome::NotNow("arm first")]),
-            (MavResult::MAV_RESULT_TEMPORARILY_REJECTED, Some("arm first"))
+            (
+                MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+                Some("arm first")
+            )
         );
-        assert_eq!(result_of(&[Outcome::Accepted]).0, MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!(
+            result_of(&[Outcome::Accepted]).0,
+            MavResult::MAV_RESULT_ACCEPTED
+        );
         assert_eq!(
             plan(&long(MavCmd::MAV_CMD_DO_SET_HOME, 0.0, 0.0), NONE),
             Plan::Answer(MavResult::MAV_RESULT_UNSUPPORTED, None)

@@ -15,12 +15,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime};
 
 use crossbeam_channel::Receiver;
-use link::common::{
-    MavMessage, MavResult, MavSeverity, MissionState, PING_DATA,
-};
+use link::common::{MavMessage, MavResult, MavSeverity, MissionState, PING_DATA};
 use link::gcs::{
-    CommandDedup, CommandRequest, Identity, MissionConfig, MissionEvent, MissionServer,
-    ParamEvent, ParamServer, PeerMonitor, StreamTable, UnknownCommand,
+    CommandDedup, CommandRequest, Identity, MissionConfig, MissionEvent, MissionServer, ParamEvent,
+    ParamServer, PeerMonitor, StreamTable, UnknownCommand,
 };
 use link::{FrameReader, FrameWriter, SigningKey, Transport};
 
@@ -271,7 +269,12 @@ impl Endpoint {
         }
     }
 
-    fn handle(&mut self, header: &link::mavlink_core::MavHeader, message: &MavMessage, now: Instant) {
+    fn handle(
+        &mut self,
+        header: &link::mavlink_core::MavHeader,
+        message: &MavMessage,
+        now: Instant,
+    ) {
         if self.peers.observe(header, message, now) {
             let _ = self.client.commander.notify(Command::GcsHeartbeat);
         }
@@ -280,9 +283,10 @@ impl Endpoint {
             .handle(&self.mirror, header, message, &mut self.out)
         {
             Some(ParamEvent::Set(set)) => self.param_set(set.index, f64::from(set.value)),
-            Some(ParamEvent::UnknownName(name)) => {
-                self.text(MavSeverity::MAV_SEVERITY_WARNING, &format!("no parameter {name}"))
-            }
+            Some(ParamEvent::UnknownName(name)) => self.text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("no parameter {name}"),
+            ),
             Some(ParamEvent::UnknownIndex(i)) => self.text(
                 MavSeverity::MAV_SEVERITY_WARNING,
                 &format!("no parameter at index {i}"),
@@ -309,12 +313,16 @@ impl Endpoint {
                 }));
             }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(target)
-                if self.me.is_target(target.target_system, target.target_component) =>
+                if self
+                    .me
+                    .is_target(target.target_system, target.target_component) =>
             {
                 self.goto(target)
             }
             MavMessage::SETUP_SIGNING(setup)
-                if self.me.is_target(setup.target_system, setup.target_component) =>
+                if self
+                    .me
+                    .is_target(setup.target_system, setup.target_component) =>
             {
                 self.setup_signing(setup.secret_key)
             }
@@ -401,9 +409,9 @@ impl Endpoint {
     }
 
     fn here(&self) -> [f64; 2] {
-        self.vehicle
-            .last
-            .map_or([0.0; 2], |s| [s.telemetry.states[0][0], s.telemetry.states[1][0]])
+        self.vehicle.last.map_or([0.0; 2], |s| {
+            [s.telemetry.states[0][0], s.telemetry.states[1][0]]
+        })
     }
 
     fn command(&mut self, request: CommandRequest, now: Instant) {
@@ -418,7 +426,8 @@ impl Endpoint {
                 mission: mission.as_ref(),
             },
         );
-        let starts_mission = matches!(&plan, Plan::Core(c) if c.iter().any(|c| matches!(c, Command::FlyPath(_))));
+        let starts_mission =
+            matches!(&plan, Plan::Core(c) if c.iter().any(|c| matches!(c, Command::FlyPath(_))));
         let result = match plan {
             Plan::Core(commands) => {
                 let mut replies = Vec::with_capacity(commands.len());
@@ -484,13 +493,17 @@ impl Endpoint {
         self.ack(&request, result.0, result.1.as_deref(), now);
     }
 
-    fn ack(&mut self, request: &CommandRequest, result: MavResult, why: Option<&str>, now: Instant) {
+    fn ack(
+        &mut self,
+        request: &CommandRequest,
+        result: MavResult,
+        why: Option<&str>,
+        now: Instant,
+    ) {
         if let Some(why) = why {
             self.text(
                 MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("{:?}: {why}", request.command)
-                    .trim_start_matches("MAV_CMD_")
-                    .to_string(),
+                format!("{:?}: {why}", request.command).trim_start_matches("MAV_CMD_"),
             );
         }
         let ack = request.ack(result);
@@ -554,7 +567,11 @@ impl Endpoint {
         }
     }
 
-    fn load_params(&mut self, request: &CommandRequest, now: Instant) -> (MavResult, Option<String>) {
+    fn load_params(
+        &mut self,
+        request: &CommandRequest,
+        now: Instant,
+    ) -> (MavResult, Option<String>) {
         let Some(path) = self.param_file.clone() else {
             return (
                 MavResult::MAV_RESULT_DENIED,
@@ -571,7 +588,12 @@ impl Endpoint {
             if value != self.mirror.values().get(p) {
                 match self.client.commander.send(Command::SetParam(p, value)) {
                     Ok(reply) => replies.push(reply),
-                    Err(e) => return (MavResult::MAV_RESULT_TEMPORARILY_REJECTED, Some(e.to_string())),
+                    Err(e) => {
+                        return (
+                            MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+                            Some(e.to_string()),
+                        );
+                    }
                 }
             }
         }
@@ -598,7 +620,10 @@ impl Endpoint {
             );
         }
         if self.vehicle.mode() != Mode::Track {
-            return self.text(MavSeverity::MAV_SEVERITY_WARNING, "goto: switch to TRACK first");
+            return self.text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                "goto: switch to TRACK first",
+            );
         }
         let speed = self.mirror.values().get(P::MIS_SPEED);
         let point = [f64::from(target.x), f64::from(target.y)];
@@ -650,7 +675,11 @@ impl Endpoint {
                             Ok(id) => format!(
                                 "{}: {} fits {:.0}/{:.0}/{:.0} %",
                                 outcome.plane,
-                                if id.accepted { "model accepted," } else { "model refused," },
+                                if id.accepted {
+                                    "model accepted,"
+                                } else {
+                                    "model refused,"
+                                },
                                 id.fit_percent.tilt,
                                 id.fit_percent.pos_rate,
                                 id.fit_percent.tilt_rate
@@ -680,7 +709,10 @@ impl Endpoint {
                 // Ground stations wait for the armed flag and the mode in the heartbeat.
                 self.out.push(self.vehicle.heartbeat_as(to));
                 self.out.push(self.vehicle.current_mode_as(to));
-                self.text(MavSeverity::MAV_SEVERITY_INFO, &format!("mode {}", to.name()));
+                self.text(
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    &format!("mode {}", to.name()),
+                );
                 if to != Mode::Track {
                     self.progress = None;
                 }
@@ -700,15 +732,15 @@ impl Endpoint {
                 MavSeverity::MAV_SEVERITY_WARNING,
                 &format!("{} refused: {why}", command.name()),
             ),
-            Event::Accepted(Command::SetParam(p, value)) => {
-                if self.mirror.values().get(p) != value {
-                    self.mirror.accepted(p, value);
-                    if let Some(m) = self
-                        .params
-                        .value_message(&self.mirror, ParamMirror::index(p))
-                    {
-                        self.out.push(m);
-                    }
+            Event::Accepted(Command::SetParam(p, value))
+                if self.mirror.values().get(p) != value =>
+            {
+                self.mirror.accepted(p, value);
+                if let Some(m) = self
+                    .params
+                    .value_message(&self.mirror, ParamMirror::index(p))
+                {
+                    self.out.push(m);
                 }
             }
             _ => {}
@@ -790,12 +822,15 @@ impl Endpoint {
             .filter(|us| *us > 0)
             .map(|us| Duration::from_micros(us as u64));
         if let Some(every) = heartbeat_every
-            && self.last_heartbeat.is_none_or(|at| now.duration_since(at) >= every)
+            && self
+                .last_heartbeat
+                .is_none_or(|at| now.duration_since(at) >= every)
         {
             self.out.push(self.vehicle.heartbeat());
             self.last_heartbeat = Some(now);
         }
-        self.params.poll(&self.mirror, PARAMS_PER_TURN, &mut self.out);
+        self.params
+            .poll(&self.mirror, PARAMS_PER_TURN, &mut self.out);
         if let Some(event) = self.mission.poll(now, &mut self.out) {
             self.mission_event(event);
         }

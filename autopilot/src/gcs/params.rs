@@ -95,7 +95,10 @@ mod tests {
     fn a_refusal_names_the_range() {
         let mirror = ParamMirror::new(Params::default());
         let why = mirror.check(P::LOOP_HZ, 5.0).unwrap_err();
-        assert!(why.contains("LOOP_HZ") && why.contains("50") && why.contains("1000"), "{why}");
+        assert!(
+            why.contains("LOOP_HZ") && why.contains("50") && why.contains("1000"),
+            "{why}"
+        );
         assert!(why.len() <= 50, "fits a STATUSTEXT: {why}");
         assert!(mirror.check(P::LOOP_HZ, 100.0).is_ok());
     }

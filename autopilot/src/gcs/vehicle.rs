@@ -141,11 +141,9 @@ impl Vehicle {
             bad_frames,
             timeouts,
         } = board;
-        let drop_rate = if frames + bad_frames > 0 {
-            (10_000 * bad_frames / (frames + bad_frames)) as u16
-        } else {
-            0
-        };
+        let drop_rate = (10_000 * bad_frames)
+            .checked_div(frames + bad_frames)
+            .map_or(0, |r| r as u16);
         MavMessage::SYS_STATUS(SYS_STATUS_DATA {
             onboard_control_sensors_present: present,
             onboard_control_sensors_enabled: enabled,
@@ -234,7 +232,8 @@ pub fn available_mode(index: u8) -> Option<MavMessage> {
         // IDLE is reached by disarming, FALLEN by the failsafe: neither is picked from a list.
         Mode::Idle | Mode::Fallen => MavModeProperty::MAV_MODE_PROPERTY_NOT_USER_SELECTABLE,
         Mode::Identify => {
-            MavModeProperty::MAV_MODE_PROPERTY_ADVANCED | MavModeProperty::MAV_MODE_PROPERTY_AUTO_MODE
+            MavModeProperty::MAV_MODE_PROPERTY_ADVANCED
+                | MavModeProperty::MAV_MODE_PROPERTY_AUTO_MODE
         }
         Mode::Track => MavModeProperty::MAV_MODE_PROPERTY_AUTO_MODE,
         Mode::Balance | Mode::Lqr => MavModeProperty::empty(),
@@ -324,8 +323,9 @@ mod tests {
             let mode = Mode::from_number(m.custom_mode).unwrap();
             assert_eq!(m.mode_name.to_str().unwrap(), mode.name());
             assert_eq!(m.number_modes as usize, MODES.len());
-            let selectable =
-                !m.properties.contains(MavModeProperty::MAV_MODE_PROPERTY_NOT_USER_SELECTABLE);
+            let selectable = !m
+                .properties
+                .contains(MavModeProperty::MAV_MODE_PROPERTY_NOT_USER_SELECTABLE);
             assert_eq!(selectable, !matches!(mode, Mode::Fallen | Mode::Idle));
         }
         assert!(available_mode(0).is_none());
@@ -337,13 +337,20 @@ mod tests {
         let MavMessage::AUTOPILOT_VERSION(v) = autopilot_version() else {
             unreachable!()
         };
-        assert!(!v.capabilities.contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FTP));
-        assert!(v.capabilities.contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2));
+        assert!(
+            !v.capabilities
+                .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FTP)
+        );
+        assert!(
+            v.capabilities
+                .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+        );
     }
 
     #[test]
     fn long_status_texts_are_cut_at_fifty_bytes() {
-        let MavMessage::STATUSTEXT(t) = status_text(MavSeverity::MAV_SEVERITY_INFO, &"é".repeat(40))
+        let MavMessage::STATUSTEXT(t) =
+            status_text(MavSeverity::MAV_SEVERITY_INFO, &"é".repeat(40))
         else {
             unreachable!()
         };

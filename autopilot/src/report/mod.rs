@@ -176,6 +176,8 @@ pub struct Report {
     pub frame_timeouts: u64,
     /// Telemetry samples the run's clients were too slow to take.
     pub hub_dropped: u64,
+    /// What each ground-station link counted (frames, bad frames, unsigned frames dropped).
+    pub gcs: Vec<crate::gcs::LinkReport>,
     /// Path of the flight log (none yet in this build).
     pub log: Option<String>,
 }
@@ -253,6 +255,7 @@ impl Report {
                 .collect(),
             frame_timeouts: summary.frame_timeouts,
             hub_dropped: summary.hub_dropped,
+            gcs: Vec::new(),
             log: None,
         }
     }

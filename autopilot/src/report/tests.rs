@@ -143,6 +143,7 @@ const KEYS: &[&str] = &[
     "fallen",
     "final_mode",
     "frame_timeouts",
+    "gcs",
     "hub_dropped",
     "identification",
     "identification[].accepted",

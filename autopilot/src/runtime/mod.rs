@@ -170,6 +170,18 @@ fn publish_events(hub: Option<&Hub>, t_us: u64, events: &Events) {
     }
 }
 
+/// Answers every waiting request with a refusal.
+fn refuse_requests(hub: Option<&Hub>, why: &'static str) {
+    let Some(hub) = hub else {
+        return;
+    };
+    while let Some(request) = hub.next_request() {
+        if let Some(reply) = request.reply {
+            let _ = reply.try_send(Outcome::NotNow(why));
+        }
+    }
+}
+
 fn board_link(board: &dyn Board, timeouts: u64) -> BoardLink {
     let stats = board.link_stats().unwrap_or_default();
     BoardLink {
@@ -271,6 +283,9 @@ pub fn run(
                     stats.event(sim_seconds, event, 0.0, tick_period);
                 }
                 publish_events(hub, last_time, &events);
+                // Commands wait for no frame: a command carried out long after it was sent
+                // (an arm when the board comes back) would surprise whoever sent it.
+                refuse_requests(hub, "no sensor frames from the board: nothing was done");
                 if interrupted(config) {
                     // The stop command above has already gone out.
                     was_interrupted = true;

@@ -154,10 +154,8 @@ mod tests {
         let mut bytes = writer.encode(&known).to_vec();
         let payload_len = usize::from(bytes[1]);
         bytes[10 + 28..10 + 30].copy_from_slice(&31337u16.to_le_bytes());
-        let crc = mavlink_core::calculate_crc(
-            &bytes[1..10 + payload_len],
-            MavMessage::extra_crc(76),
-        );
+        let crc =
+            mavlink_core::calculate_crc(&bytes[1..10 + payload_len], MavMessage::extra_crc(76));
         bytes[10 + payload_len..12 + payload_len].copy_from_slice(&crc.to_le_bytes());
 
         let mut reader = FrameReader::<MavMessage>::new();
