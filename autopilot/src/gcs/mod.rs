@@ -54,6 +54,20 @@ fn secure(address: &Address) -> bool {
     }
 }
 
+/// Gives the calling thread a lower scheduling priority (nice 10), so that on a loaded
+/// companion computer the control loop wins the CPU over a busy ground-station link.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: setpriority only reads its arguments; on Linux, PRIO_PROCESS with 0 names the
+        // calling thread alone.
+        let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
+        if rc != 0 {
+            tracing::debug!("cannot lower the ground-station thread's priority");
+        }
+    }
+}
+
 impl GroundStations {
     /// Opens every endpoint and starts its thread, each a client of `hub`.
     ///
@@ -81,7 +95,10 @@ impl GroundStations {
             let name = address.to_string();
             let handle = std::thread::Builder::new()
                 .name(format!("gcs {name}"))
-                .spawn(move || endpoint::Endpoint::new(config, client, params).serve(&flag))
+                .spawn(move || {
+                    lower_priority();
+                    endpoint::Endpoint::new(config, client, params).serve(&flag)
+                })
                 .map_err(LinkError::Io)?;
             links.push((name, handle));
         }
