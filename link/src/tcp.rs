@@ -1,5 +1,5 @@
 use std::io::{self, Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
+use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::thread;
 use std::time::{Duration, Instant};
 
@@ -40,11 +40,7 @@ impl TcpTransport {
             address: address.to_string(),
             source,
         };
-        let target = (host.as_str(), *port)
-            .to_socket_addrs()
-            .map_err(failed)?
-            .next()
-            .ok_or_else(|| failed(io::Error::other("host did not resolve")))?;
+        let target = crate::transport::resolve(host, *port).map_err(failed)?;
         let listener = TcpListener::bind(target).map_err(failed)?;
         listener.set_nonblocking(true).map_err(failed)?;
         Ok(Self {

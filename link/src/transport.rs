@@ -38,3 +38,12 @@ pub(crate) fn is_timeout(err: &io::Error) -> bool {
         io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
     )
 }
+
+/// The first socket address `host:port` resolves to.
+pub(crate) fn resolve(host: &str, port: u16) -> io::Result<std::net::SocketAddr> {
+    use std::net::ToSocketAddrs;
+    (host, port)
+        .to_socket_addrs()?
+        .next()
+        .ok_or_else(|| io::Error::other("host did not resolve"))
+}

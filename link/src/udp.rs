@@ -1,5 +1,5 @@
 use std::io;
-use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::net::{SocketAddr, UdpSocket};
 use std::time::Duration;
 
 use crate::transport::{Transport, is_timeout};
@@ -31,11 +31,7 @@ impl UdpTransport {
             address: address.to_string(),
             source,
         };
-        let target = (host.as_str(), *port)
-            .to_socket_addrs()
-            .map_err(failed)?
-            .next()
-            .ok_or_else(|| failed(io::Error::other("host did not resolve")))?;
+        let target = crate::transport::resolve(host, *port).map_err(failed)?;
         let (socket, peer) = match mode {
             UdpMode::In => (UdpSocket::bind(target).map_err(failed)?, None),
             UdpMode::Out => {

@@ -55,6 +55,17 @@ def free_udp_port():
         return s.getsockname()[1]
 
 
+def stop_process(proc):
+    """Ends a child process: SIGTERM, then SIGKILL after 5 s."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
+
+
 def tail(path, limit=8000):
     try:
         text = pathlib.Path(path).read_text(errors="replace")
@@ -92,13 +103,7 @@ class Ballbot:
                         f"stderr:\n{tail(self.stderr_path)}")
 
     def stop(self):
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
+        stop_process(self.proc)
         self._stdout.close()
         self._stderr.close()
 

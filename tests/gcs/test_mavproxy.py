@@ -26,7 +26,7 @@ import time
 
 import pytest
 
-from conftest import free_udp_port
+from conftest import free_udp_port, stop_process
 
 MAVPROXY_NAME = {0: "MANUAL", 1: "ACRO", 2: "LEARNING", 3: "STEERING", 4: "HOLD", 5: "LOITER"}
 
@@ -80,13 +80,7 @@ class MavProxy:
         self.proc.stdin.flush()
 
     def stop(self):
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        stop_process(self.proc)
 
 
 @pytest.fixture
