@@ -14,6 +14,7 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 use hal::SensorStatus;
@@ -21,8 +22,13 @@ use hal::SensorStatus;
 use crate::mode::{Command, Event, Outcome};
 use crate::{Mode, Telemetry};
 
-/// Requests the run takes per tick at most (the rest wait for the next tick).
-pub const REQUESTS_PER_TICK: usize = 32;
+/// Requests the run takes per tick at most (the rest wait for the next tick): a parameter file
+/// of 80 values goes in within 10 ticks, and a tick's events always have room.
+pub const REQUESTS_PER_TICK: usize = 8;
+
+/// How long a request may wait for the run: one older than this is refused, not carried out
+/// (an arm done seconds after it was sent would surprise whoever sent it).
+pub const REQUEST_LIFETIME: Duration = Duration::from_secs(2);
 
 /// A command from a client, with where to send its outcome.
 #[derive(Debug, Clone)]
@@ -31,6 +37,8 @@ pub struct Request {
     pub command: Command,
     /// Where the outcome goes (a bounded channel of room one is enough).
     pub reply: Option<Sender<Outcome>>,
+    /// Refused, not carried out, if the run takes it after this.
+    pub expires: Instant,
 }
 
 /// Counters of the board link, as the run sees them.
@@ -155,6 +163,7 @@ impl Commander {
         self.try_send(Request {
             command,
             reply: Some(tx),
+            expires: Instant::now() + REQUEST_LIFETIME,
         })?;
         Ok(rx)
     }
@@ -167,6 +176,7 @@ impl Commander {
         self.try_send(Request {
             command,
             reply: None,
+            expires: Instant::now() + REQUEST_LIFETIME,
         })
     }
 

@@ -197,16 +197,18 @@ pub enum Event {
     IdentifyDone,
 }
 
-/// The events of one tick, in a fixed-size list (the tick does not allocate).
+/// The events of one tick, in a fixed-size list (the tick does not allocate). Room for the
+/// accepted and refused commands of a tick (at most `hub::REQUESTS_PER_TICK` from clients and a
+/// few scheduled) and its mode changes and failsafes.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Events {
-    items: [Option<Event>; 8],
+    items: [Option<Event>; 16],
     len: usize,
     dropped: usize,
 }
 
 impl Events {
-    /// Adds an event; past eight in a tick they are counted and dropped.
+    /// Adds an event; past sixteen in a tick they are counted and dropped.
     pub fn push(&mut self, event: Event) {
         if self.len < self.items.len() {
             self.items[self.len] = Some(event);

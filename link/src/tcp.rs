@@ -69,6 +69,9 @@ impl TcpTransport {
                 // Whether an accepted socket inherits non-blocking mode depends on the platform.
                 stream.set_nonblocking(false)?;
                 stream.set_nodelay(true)?;
+                // A client that stops reading must not stall the link: a write that cannot
+                // go out within this is a disconnect.
+                stream.set_write_timeout(Some(Duration::from_millis(100)))?;
                 self.client = Some(Client {
                     stream,
                     peer,
@@ -102,7 +105,7 @@ impl Transport for TcpTransport {
         };
         match client.stream.write_all(bytes) {
             Ok(()) => Ok(()),
-            Err(err) if is_disconnect(&err) => {
+            Err(err) if is_disconnect(&err) || is_timeout(&err) => {
                 self.client = None;
                 Ok(())
             }

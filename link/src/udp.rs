@@ -35,11 +35,16 @@ impl UdpTransport {
         let (socket, peer) = match mode {
             UdpMode::In => (UdpSocket::bind(target).map_err(failed)?, None),
             UdpMode::Out => {
-                let any: SocketAddr = if target.is_ipv4() {
-                    "0.0.0.0:0".parse().expect("literal address")
-                } else {
-                    "[::]:0".parse().expect("literal address")
-                };
+                // Toward this machine, listen on the loopback interface only: another host
+                // must not reach a link that only a local ground station should speak on.
+                let any: SocketAddr = match (target.is_ipv4(), target.ip().is_loopback()) {
+                    (true, true) => "127.0.0.1:0",
+                    (true, false) => "0.0.0.0:0",
+                    (false, true) => "[::1]:0",
+                    (false, false) => "[::]:0",
+                }
+                .parse()
+                .expect("literal address");
                 (UdpSocket::bind(any).map_err(failed)?, Some(target))
             }
         };

@@ -29,7 +29,20 @@ def test_gcs_heartbeat_loss_disarms(vehicle):
 
 def test_no_failsafe_when_off(vehicle):
     assert vehicle.param_set("FS_GCS_TO", 0.0).param_value == 0.0
+    # The action that would show: a disarm.
+    assert vehicle.param_set("FS_GCS_ACT", 2.0).param_value == 2.0
     vehicle.arm()
     vehicle.heartbeats = False
     beats = vehicle.collect("HEARTBEAT", 4.5)
     assert beats and all(armed(m) for m in beats), "FS_GCS_TO = 0 must not trigger a failsafe"
+
+
+def test_no_failsafe_while_heartbeats_come(vehicle):
+    """FS_GCS_TO = 1 s and heartbeats every second (the fixture sends them while it waits):
+    nothing fires in 4 s, and no failsafe STATUSTEXT comes."""
+    assert vehicle.param_set("FS_GCS_TO", 1.5).param_value == 1.5
+    assert vehicle.param_set("FS_GCS_ACT", 2.0).param_value == 2.0
+    vehicle.arm()
+    beats = vehicle.collect("HEARTBEAT", 4.0)
+    assert beats and all(armed(m) for m in beats), "disarmed while the ground station beat"
+    assert not [t for _, t in vehicle.statustexts if "failsafe" in t], vehicle.statustexts

@@ -19,6 +19,7 @@ the first packet), so arming is typed on MAVProxy's standard input (a pipe, no t
 
 import os
 import queue
+import re
 import subprocess
 import sys
 import threading
@@ -49,6 +50,7 @@ class MavProxy:
         self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, cwd=tmp_path, env=env, text=True)
         self.lines = []
+        self.matched = 0
         self._q = queue.Queue()
         threading.Thread(target=self._read, daemon=True).start()
 
@@ -58,8 +60,12 @@ class MavProxy:
         self._q.put(None)
 
     def expect(self, text, timeout):
-        for line in self.lines:
-            if text in line:
+        """The next line (after the last one matched) holding `text` as whole words."""
+        pattern = re.compile(r"(?<![A-Za-z])" + re.escape(text) + r"(?![A-Za-z])")
+        while self.matched < len(self.lines):
+            line = self.lines[self.matched]
+            self.matched += 1
+            if pattern.search(line):
                 return line
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -70,7 +76,8 @@ class MavProxy:
             if line is None:
                 break
             self.lines.append(line)
-            if text in line:
+            self.matched = len(self.lines)
+            if pattern.search(line):
                 return line
         out = "\n".join(self.lines[-60:])
         pytest.fail(f"MAVProxy never printed {text!r} within {timeout} s; its output:\n{out}")

@@ -281,3 +281,23 @@ def test_mission_is_flown(tracking_vehicle):
         assert d <= 0.05, f"waypoint {i} {wps[i]} passed at {d * 100:.1f} cm (closest approach)"
     hb = v.disarm()
     assert hb.custom_mode == IDLE
+
+
+def test_arm_disarm_arm_is_carried_out_each_time(vehicle):
+    """The same command again after another one is a new command, not a retry."""
+    v = vehicle
+    v.arm()
+    v.disarm()
+    hb = v.arm()
+    assert armed(hb) and hb.custom_mode == BALANCE
+    v.disarm()
+
+
+def test_a_parameter_set_is_echoed_once(vehicle):
+    v = vehicle
+    echo = v.param_set("MIS_SPEED", 0.12)
+    assert abs(echo.param_value - 0.12) < 1e-6
+    more = v.collect("PARAM_VALUE", 1.0, cond=lambda m: m.param_id == "MIS_SPEED")
+    assert not more, f"PARAM_VALUE for one PARAM_SET came {1 + len(more)} times"
+    # A range limit that float32 cannot hold exactly is the limit, not out of range.
+    assert abs(v.param_set("MIS_ACC_RAD", 0.005).param_value - 0.005) < 1e-9

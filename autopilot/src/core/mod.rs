@@ -385,7 +385,7 @@ impl Core {
         };
         match outcome {
             // Heartbeats arrive every second from each ground station: not worth an event.
-            Outcome::Accepted if command == Command::GcsHeartbeat => {}
+            _ if command == Command::GcsHeartbeat => {}
             Outcome::Accepted => events.push(Event::Accepted(command)),
             Outcome::Denied(why) | Outcome::NotNow(why) => {
                 events.push(Event::Refused(command, why))
@@ -623,7 +623,9 @@ impl Core {
             // Commands need a sound frame (arming checks the tilt): refuse them, never drop them.
             for (i, command) in commands.iter().enumerate() {
                 let why = "the sensor frame was not finite: try again";
-                events.push(Event::Refused(*command, why));
+                if *command != Command::GcsHeartbeat {
+                    events.push(Event::Refused(*command, why));
+                }
                 if let Some(slot) = outcomes.get_mut(i) {
                     *slot = Outcome::NotNow(why);
                 }

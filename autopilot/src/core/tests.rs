@@ -462,13 +462,13 @@ fn a_non_finite_frame_sends_zero_and_refuses_its_commands() {
     rig.frame.tilt_rate = [f64::NAN, 0.0];
     let commands = [Command::SetMode(Mode::Identify), Command::GcsHeartbeat];
     let (out, outcomes) = rig.tick(&commands);
-    // THEN the motors get zero, both commands are refused (not dropped), the failsafe reported
+    // THEN the motors get zero, both commands are refused (not dropped), the failsafe reported;
+    // the heartbeat's refusal is no event (one would come every second from every station)
     let why = "the sensor frame was not finite: try again";
     assert_eq!(out.motor.step_rate, [0.0; 3]);
     assert_eq!(outcomes, [Outcome::NotNow(why); 2]);
-    for command in commands {
-        assert!(has(&out, Event::Refused(command, why)));
-    }
+    assert!(has(&out, Event::Refused(commands[0], why)));
+    assert!(!has(&out, Event::Refused(Command::GcsHeartbeat, why)));
     assert_eq!(
         failsafes(&[out]),
         [(FailsafeKind::NonFiniteInput, FailsafeAction::ZeroCommand)]

@@ -128,6 +128,7 @@ pub struct Endpoint {
     peers: PeerMonitor,
     last_heartbeat: Option<Instant>,
     secure: bool,
+    key: Option<SigningKey>,
     link_id: u8,
     param_file: Option<PathBuf>,
     report: LinkReport,
@@ -188,9 +189,10 @@ impl Endpoint {
             due: Vec::with_capacity(STREAMS.len()),
             dedup: CommandDedup::default(),
             pending: Vec::new(),
-            peers: PeerMonitor::new(SYSTEM_ID),
+            peers: PeerMonitor::new(),
             last_heartbeat: None,
             secure: config.secure,
+            key: config.key.clone(),
             link_id: config.link_id,
             param_file: config.param_file,
             report: LinkReport {
@@ -212,7 +214,10 @@ impl Endpoint {
             self.send_due(Instant::now());
             self.flush();
             if ended || stop.load(Ordering::Relaxed) {
-                // A last heartbeat says where the vehicle ended.
+                // What is still waiting is answered, and a last heartbeat says where the
+                // vehicle ended.
+                let end = Instant::now() + ANSWER_WITHIN;
+                self.answer_pending(end);
                 self.out.push(self.vehicle.heartbeat());
                 self.flush();
                 break;
@@ -242,17 +247,31 @@ impl Endpoint {
     }
 
     fn receive(&mut self, wait: Duration) {
-        match self.transport.recv(&mut self.recv_buf, wait) {
-            Ok(n) => self.reader.push(&self.recv_buf[..n]),
-            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
+        let n = match self.transport.recv(&mut self.recv_buf, wait) {
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => 0,
             Err(e) => {
                 tracing::warn!(link = %self.address, error = %e, "ground-station link receive failed");
                 std::thread::sleep(wait);
+                0
             }
-        }
+        };
         let now = Instant::now();
-        while let Some(received) = self.reader.next_message() {
-            self.handle(&received.header, &received.message, now);
+        // The reader's buffer holds a few frames: feed it a piece at a time and parse each, so
+        // a large read (a TCP burst) loses nothing.
+        let mut fed = 0;
+        loop {
+            let piece = (n - fed).min(self.reader.space().len().max(1));
+            self.reader.push(&self.recv_buf[fed..fed + piece]);
+            fed += piece;
+            while let Some(received) = self.reader.next_message() {
+                let trusted =
+                    self.key.is_none() || received.signature == link::SignatureCheck::Valid;
+                self.handle(&received.header, &received.message, now, trusted);
+            }
+            if fed >= n {
+                break;
+            }
         }
         while let Some(frame) = self.reader.take_unparsed() {
             // A command id the dialect does not know: answer it all the same.
@@ -269,13 +288,16 @@ impl Endpoint {
         }
     }
 
+    /// Handles one message; `trusted`: with signing on, only a signed heartbeat keeps the
+    /// ground-station-loss failsafe quiet (an unsigned one is accepted, but only to be seen).
     fn handle(
         &mut self,
         header: &link::mavlink_core::MavHeader,
         message: &MavMessage,
         now: Instant,
+        trusted: bool,
     ) {
-        if self.peers.observe(header, message, now) {
+        if self.peers.observe(header, message, now) && trusted {
             let _ = self.client.commander.notify(Command::GcsHeartbeat);
         }
         match self
@@ -298,9 +320,16 @@ impl Endpoint {
         }
         if let Some(request) = CommandRequest::decode(self.me, header, message) {
             self.report.commands += 1;
-            match self.dedup.retry_ack(&request, now) {
-                Some(ack) => self.out.push(ack),
-                None => self.command(request, now),
+            let in_flight = self.pending.iter().any(|p| match &p.waiting {
+                Waiting::Command(waiting) => waiting == &request,
+                Waiting::ParamSet(..) => false,
+            });
+            if in_flight {
+                // A retry of a command the control loop has not answered yet: its ACK comes.
+            } else if let Some(ack) = self.dedup.retry_ack(&request, now) {
+                self.out.push(ack);
+            } else {
+                self.command(request, now);
             }
         }
         match message {
@@ -334,6 +363,12 @@ impl Endpoint {
         let Some(p) = ParamMirror::param(index) else {
             return;
         };
+        // A limit that a float32 cannot hold exactly arrives rounded: take it as the limit.
+        let spec = p.spec();
+        let value = [spec.min, spec.max]
+            .into_iter()
+            .find(|limit| *limit as f32 == value as f32)
+            .unwrap_or(value);
         if let Err(why) = self.mirror.check(p, value) {
             self.refuse_param(p, &why);
             return;
@@ -647,6 +682,7 @@ impl Endpoint {
         // An all-zero key turns signing off.
         let key = (secret != [0; 32]).then(|| SigningKey::from_bytes(secret));
         let on = key.is_some();
+        self.key = key.clone();
         self.reader.set_signing(key.clone());
         self.writer.set_signing(key, self.link_id);
         self.text(
@@ -736,9 +772,15 @@ impl Endpoint {
                 if self.mirror.values().get(p) != value =>
             {
                 self.mirror.accepted(p, value);
-                if let Some(m) = self
-                    .params
-                    .value_message(&self.mirror, ParamMirror::index(p))
+                // Set by someone else: say so. Our own set is echoed once, with its reply.
+                let ours = self
+                    .pending
+                    .iter()
+                    .any(|w| matches!(w.waiting, Waiting::ParamSet(q, _) if q == p));
+                if !ours
+                    && let Some(m) = self
+                        .params
+                        .value_message(&self.mirror, ParamMirror::index(p))
                 {
                     self.out.push(m);
                 }
@@ -795,14 +837,13 @@ impl Endpoint {
                 .collect();
             let (result, why) = result_of(&outcomes);
             match pending.waiting {
-                Waiting::Command(request) => self.ack(&request, result, why, now),
+                // A refusal's reason went out already, as the core's event.
+                Waiting::Command(request) => self.ack(&request, result, None, now),
                 Waiting::ParamSet(p, value) => match why {
                     Some(why) => self.refuse_param(p, &format!("{}: {why}", p.spec().name)),
                     None => {
-                        // The event may have updated the mirror (and sent PARAM_VALUE) already.
-                        if self.mirror.values().get(p) != value {
-                            self.mirror.accepted(p, value);
-                        }
+                        // The echo: once, whether or not the event came first.
+                        self.mirror.accepted(p, value);
                         if let Some(m) = self
                             .params
                             .value_message(&self.mirror, ParamMirror::index(p))

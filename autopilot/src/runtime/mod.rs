@@ -136,10 +136,19 @@ impl Inbox {
         schedule.due(t, &mut self.commands);
         self.replies.resize(self.commands.len(), None);
         if let Some(hub) = hub {
+            let now = Instant::now();
             for _ in 0..REQUESTS_PER_TICK {
                 let Some(request) = hub.next_request() else {
                     break;
                 };
+                if now > request.expires {
+                    if let Some(reply) = request.reply {
+                        let _ = reply.try_send(Outcome::NotNow(
+                            "came too late (the control loop was busy): nothing was done",
+                        ));
+                    }
+                    continue;
+                }
                 self.commands.push(request.command);
                 self.replies.push(request.reply);
             }
@@ -316,7 +325,19 @@ pub fn run(
                 let out = core.tick(&frame, &[Command::Disarm]);
                 board.write_command(&out.motor)?;
                 stats.sent(&out.motor);
+                // The clients see the disarm too (their last heartbeat says disarmed).
+                if let Some(hub) = hub {
+                    publish_events(Some(hub), frame.time_us, &out.events);
+                    hub.publish(&Sample::Tick(TickSample {
+                        telemetry: out.telemetry,
+                        sensors: frame.status,
+                        tick_us: 0.0,
+                        budget_us: (tick_period * 1e6) as f32,
+                        board: board_link(board, stats.frame_timeouts),
+                    }));
+                }
             }
+            refuse_requests(hub, "the run has ended");
             break;
         }
         inbox.gather(t, &mut schedule, hub);
@@ -329,13 +350,21 @@ pub fn run(
         inbox.answer();
         stats.tick(t, tick_us, core, &out, board);
         identifier.record(core, &out);
+        let mut redesign_needed = false;
         for event in out.events.iter() {
             stats.event(t, event, config.duration - t, tick_period);
             match event {
-                Event::RedesignNeeded => redesign(core),
+                Event::RedesignNeeded => redesign_needed = true,
                 Event::IdentifyDone => identifier.start(core.params(), &config.identify),
                 _ => {}
             }
+        }
+        if out.events.dropped() > 0 {
+            tracing::error!(t, dropped = out.events.dropped(), "events lost in one tick");
+        }
+        if redesign_needed {
+            // Several weights set in one tick: one redesign.
+            redesign(core);
         }
         if let Some(hub) = hub {
             publish_events(Some(hub), frame.time_us, &out.events);

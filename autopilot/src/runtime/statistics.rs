@@ -13,6 +13,9 @@ use crate::mpc::reference::Reference;
 use crate::mpc::{ExportedQp, QpStructure, SolveKind};
 use crate::stats::{CommandHash, Magnitude, TickTimes};
 
+/// Refusals kept for the report (and logged); the rest are only counted.
+const MAX_REFUSALS_KEPT: usize = 200;
+
 /// A failsafe as it went into the report.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FailsafeRecord {
@@ -60,6 +63,8 @@ pub struct RunStats {
     pub frame_timeouts: u64,
     /// MPC solve counts.
     pub mpc_counts: MpcCounts,
+    /// Every refused command, kept or not.
+    pub refused: u64,
     settle: f64,
     armed_at: Option<f64>,
     identify_seen_at: Option<f64>,
@@ -82,6 +87,7 @@ impl RunStats {
             refusals: Vec::new(),
             frame_timeouts: 0,
             mpc_counts: MpcCounts::default(),
+            refused: 0,
             settle,
             armed_at: None,
             identify_seen_at: None,
@@ -119,8 +125,13 @@ impl RunStats {
                 }
             }
             Event::Refused(command, why) => {
-                tracing::warn!(t, ?command, why, "command refused");
-                self.refusals.push((t, *command, *why));
+                // Refusals can come from the network at any rate: the first ones are logged
+                // and kept, the rest counted.
+                self.refused += 1;
+                if self.refusals.len() < MAX_REFUSALS_KEPT {
+                    tracing::warn!(t, ?command, why, "command refused");
+                    self.refusals.push((t, *command, *why));
+                }
             }
             _ => {}
         }

@@ -142,9 +142,11 @@ impl CommandRequest {
     }
 }
 
-/// Remembers recent commands and their ACKs: the same sender sending the same command with
-/// the same parameters again within the window (a retry whose ACK was lost, with a
-/// confirmation no lower than before) gets the cached ACK instead of running it twice.
+/// Remembers the last command each sender had carried out and its ACK: the same sender sending
+/// the same command with the same parameters again within the window, with no other command in
+/// between (a retry whose ACK was lost, its confirmation no lower than before, or the same frame
+/// twice), gets the cached ACK instead of running it twice. Only carried-out commands are
+/// remembered: a refused one is tried afresh when it comes again.
 #[derive(Debug)]
 pub struct CommandDedup {
     window: Duration,
@@ -189,11 +191,21 @@ impl CommandDedup {
         Some(recent.ack.clone())
     }
 
-    /// Remembers the ACK sent for `request` (replacing any earlier one for the same command).
+    /// Remembers the ACK sent for `request`, which was carried out; it replaces whatever its
+    /// sender sent before. A refused command is forgotten with the rest of its sender's.
     pub fn record(&mut self, request: &CommandRequest, ack: MavMessage, now: Instant) {
         self.forget_old(now);
         let key = request.key();
-        self.recent.retain(|r| r.key != key);
+        let sender = key[0];
+        self.recent.retain(|r| r.key[0] != sender);
+        let carried_out = matches!(
+            &ack,
+            MavMessage::COMMAND_ACK(a)
+                if matches!(a.result, MavResult::MAV_RESULT_ACCEPTED | MavResult::MAV_RESULT_IN_PROGRESS)
+        );
+        if !carried_out {
+            return;
+        }
         if self.recent.len() == CAPACITY {
             self.recent.remove(0);
         }
@@ -316,5 +328,32 @@ mod tests {
         let header = crate::gcs::test_util::from(254, 190);
         let other = CommandRequest::decode(ME, &header, &long(0, 1.0)).unwrap();
         assert!(dedup.retry_ack(&other, t0).is_none());
+    }
+
+    #[test]
+    fn another_command_in_between_or_a_refusal_is_not_cached() {
+        let t0 = Instant::now();
+        let mut dedup = CommandDedup::default();
+        let arm = CommandRequest::decode(ME, &gcs(), &long(0, 1.0)).unwrap();
+        let disarm = CommandRequest::decode(ME, &gcs(), &long(0, 0.0)).unwrap();
+        dedup.record(&arm, arm.ack(MavResult::MAV_RESULT_ACCEPTED), t0);
+        dedup.record(&disarm, disarm.ack(MavResult::MAV_RESULT_ACCEPTED), t0);
+        assert!(
+            dedup.retry_ack(&arm, t0).is_none(),
+            "arm, disarm, arm: arm again"
+        );
+        dedup.record(
+            &arm,
+            arm.ack(MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
+            t0,
+        );
+        assert!(
+            dedup.retry_ack(&arm, t0).is_none(),
+            "a refused arm is tried again"
+        );
+        assert!(
+            dedup.retry_ack(&disarm, t0).is_none(),
+            "the arm replaced the disarm"
+        );
     }
 }

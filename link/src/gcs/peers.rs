@@ -18,21 +18,16 @@ pub struct Peer {
     pub last_heartbeat: Instant,
 }
 
-/// Records the heartbeats of ground stations: any of type MAV_TYPE_GCS, and any from a system
-/// other than ours (our own components' heartbeats do not count).
-#[derive(Debug)]
+/// Records the heartbeats of ground stations: those of type MAV_TYPE_GCS.
+#[derive(Debug, Default)]
 pub struct PeerMonitor {
-    own_system: u8,
     peers: Vec<Peer>,
 }
 
 impl PeerMonitor {
-    /// A monitor for the vehicle whose system id is `own_system`.
-    pub fn new(own_system: u8) -> Self {
-        Self {
-            own_system,
-            peers: Vec::new(),
-        }
+    /// A monitor that has heard nobody yet.
+    pub fn new() -> Self {
+        Self { peers: Vec::new() }
     }
 
     /// Notes a received message; returns whether it was a counted heartbeat.
@@ -41,7 +36,9 @@ impl PeerMonitor {
             return false;
         };
         let (system_id, component_id) = sender(header);
-        if heartbeat.mavtype != MavType::MAV_TYPE_GCS && system_id == self.own_system {
+        // Only ground stations count: a radio, a companion or another vehicle beating must not
+        // keep a ground-station-loss failsafe quiet.
+        if heartbeat.mavtype != MavType::MAV_TYPE_GCS {
             return false;
         }
         match self
@@ -95,17 +92,18 @@ mod tests {
     #[test]
     fn ground_station_heartbeats_are_timed() {
         let t0 = Instant::now();
-        let mut peers = PeerMonitor::new(1);
+        let mut peers = PeerMonitor::new();
         assert!(!peers.ever_seen());
         assert_eq!(peers.since_last(t0), None);
         assert!(peers.observe(&gcs(), &heartbeat(MavType::MAV_TYPE_GCS), t0));
         let t1 = t0 + Duration::from_millis(300);
-        // A companion computer of another system counts too, and is the most recent.
-        assert!(peers.observe(
+        // A companion computer of another system does not count.
+        assert!(!peers.observe(
             &from(2, 191),
             &heartbeat(MavType::MAV_TYPE_ONBOARD_CONTROLLER),
             t1
         ));
+        assert!(peers.observe(&from(254, 190), &heartbeat(MavType::MAV_TYPE_GCS), t1));
         assert_eq!(
             peers.since_last(t1 + Duration::from_secs(1)),
             Some(Duration::from_secs(1))
@@ -117,7 +115,7 @@ mod tests {
 
     #[test]
     fn our_own_components_are_not_ground_stations() {
-        let mut peers = PeerMonitor::new(1);
+        let mut peers = PeerMonitor::new();
         let now = Instant::now();
         assert!(!peers.observe(&from(1, 100), &heartbeat(MavType::MAV_TYPE_CAMERA), now));
         assert!(peers.observe(&from(1, 190), &heartbeat(MavType::MAV_TYPE_GCS), now));
