@@ -44,6 +44,21 @@ impl MissionPath {
     }
 }
 
+impl MissionPath {
+    /// The rest of the mission from item `seq` on (the whole of it if `seq` is no waypoint's:
+    /// a DO_CHANGE_SPEED, say, or past the end).
+    pub fn from_item(&self, seq: u16) -> MissionPath {
+        let first = self.seqs.iter().position(|s| *s >= seq).unwrap_or(0);
+        MissionPath {
+            points: self.points[first..].to_vec(),
+            seqs: self.seqs[first..].to_vec(),
+            radii: self.radii[first..].to_vec(),
+            speed: self.speed,
+            dwell: self.dwell,
+        }
+    }
+}
+
 /// Why a mission was refused: the MISSION_ACK result and a sentence for a STATUSTEXT.
 pub type Refusal = (MavMissionResult, String);
 
@@ -265,6 +280,16 @@ mod tests {
             mission_path(&holds).unwrap_err().0,
             MavMissionResult::MAV_MISSION_INVALID_PARAM1
         );
+    }
+
+    #[test]
+    fn the_rest_of_a_mission_starts_at_an_item() {
+        let items = [waypoint(0, 1.0, 0.0, 0.0), waypoint(1, 1.0, 1.0, 0.0)];
+        let mission = mission_path(&items).unwrap();
+        assert_eq!(mission.from_item(1).points, [[1.0, 1.0]]);
+        assert_eq!(mission.from_item(1).seqs, [1]);
+        assert_eq!(mission.from_item(0), mission);
+        assert_eq!(mission.from_item(9), mission);
     }
 
     #[test]

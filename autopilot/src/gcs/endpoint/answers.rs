@@ -59,7 +59,7 @@ impl Endpoint {
         let mission = self
             .mission_path
             .as_ref()
-            .map(|m| m.path(self.here(), speed));
+            .map(|m| m.from_item(self.mission.current()).path(self.here(), speed));
         let plan = plan(
             &request,
             Context {
@@ -85,10 +85,10 @@ impl Endpoint {
                     }
                 }
                 if starts_mission {
-                    self.progress = self
-                        .mission_path
-                        .clone()
-                        .map(|m| Progress::new(m, self.mirror.values().get(P::MIS_ACC_RAD)));
+                    let start = self.mission.current();
+                    self.progress = self.mission_path.as_ref().map(|m| {
+                        Progress::new(m.from_item(start), self.mirror.values().get(P::MIS_ACC_RAD))
+                    });
                 }
                 let n = replies.len();
                 self.pending.push(Pending {

@@ -5,7 +5,7 @@ use link::SigningKey;
 use link::common::{MavSeverity, MissionState};
 use link::gcs::{MissionEvent, MissionServer};
 
-use super::super::mission::mission_path;
+use super::super::mission::{Progress, mission_path};
 use super::super::params::ParamMirror;
 use super::{Endpoint, Waiting};
 use crate::hub::{RunEvent, Sample};
@@ -43,7 +43,27 @@ impl Endpoint {
                 self.mission_path = None;
                 self.progress = None;
             }
-            MissionEvent::CurrentSet(_) => {
+            MissionEvent::CurrentSet(seq) => {
+                // While the mission is flown, going to another item flies from there on (the
+                // next MISSION_START starts there too).
+                if self.progress.is_some()
+                    && self.vehicle.mode() == Mode::Track
+                    && let Some(mission) = &self.mission_path
+                {
+                    let rest = mission.from_item(seq);
+                    let speed = self.mirror.values().get(P::MIS_SPEED);
+                    match rest.path(self.here(), speed) {
+                        Ok(path) => {
+                            let _ = self.client.commander.notify(Command::FlyPath(path));
+                            let radius = self.mirror.values().get(P::MIS_ACC_RAD);
+                            self.progress = Some(Progress::new(rest, radius));
+                        }
+                        Err(e) => self.text(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("mission item {seq}: {e}"),
+                        ),
+                    }
+                }
                 let state = self.mission_state();
                 self.out.push(self.mission.mission_current(state));
             }
@@ -229,8 +249,13 @@ impl Endpoint {
             self.out.push(MissionServer::item_reached(seq));
         }
         let seq = progress.current_seq();
+        let complete = progress.complete();
         self.mission.set_current(seq);
         let state = self.mission_state();
         self.out.push(self.mission.mission_current(state));
+        if complete {
+            // Done: the next MISSION_START flies it from the first item again.
+            self.mission.set_current(0);
+        }
     }
 }
