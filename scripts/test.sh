@@ -20,6 +20,7 @@ fi
 # MAVProxy without its GUI dependencies (vtk, OpenCV, matplotlib): headless is enough.
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps \
   -r tests/gcs/requirements-nodeps.txt
-cargo build --quiet --profile test -p hal --bin ballbot-hal-sim
-cargo build --quiet --profile test -p autopilot --bin ballbot
+# The binaries the interop tests start (the whole workspace at once: the same features as the
+# test build above, so nothing is compiled again).
+cargo build --quiet --profile test --workspace --bins
 BALLBOT_BIN_DIR="$PWD/target/debug" .venv/bin/python -m pytest -q tests/python tests/gcs
