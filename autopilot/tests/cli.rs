@@ -425,15 +425,19 @@ fn a_silent_board_is_reported_and_ctrl_c_still_ends_the_run() {
 }
 
 /// `ballbot run --balance pid` on the board at UDP `port` with its report at `path`, sent a real
-/// SIGINT after 1.5 s; its output once it has exited.
+/// SIGINT 1.5 s after it said it runs (its Ctrl-C handler is installed before that line); its
+/// output once it has exited.
 fn interrupted_run(port: u16, path: &std::path::Path) -> Output {
-    let child = Command::new(env!("CARGO_BIN_EXE_ballbot"))
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ballbot"))
         .args([
             "run",
             "--hal",
             &format!("udp:127.0.0.1:{port}"),
             "--balance",
             "pid",
+            "--gcs",
+            "none",
             "--report",
             path.to_str().unwrap(),
         ])
@@ -441,11 +445,40 @@ fn interrupted_run(port: u16, path: &std::path::Path) -> Output {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (lines_tx, lines) = std::sync::mpsc::channel::<String>();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            all.push_str(&line);
+            all.push('\n');
+            let _ = lines_tx.send(line);
+        }
+        all
+    });
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    loop {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        match lines.recv_timeout(left) {
+            Ok(line) if line.contains("Ctrl-C ends the run") => break,
+            Ok(_) => {}
+            Err(_) => {
+                let _ = child.kill();
+                panic!("`ballbot run` never said it runs (\"Ctrl-C ends the run\") within 20 s");
+            }
+        }
+    }
+    // The run itself: let it arm and balance for a while.
     std::thread::sleep(std::time::Duration::from_millis(1500));
     let sent = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
         .unwrap();
     assert!(sent.success());
-    child.wait_with_output().unwrap()
+    let mut out = child.wait_with_output().unwrap();
+    out.stderr = reader.join().unwrap().into_bytes();
+    out
 }

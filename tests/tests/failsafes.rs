@@ -196,16 +196,23 @@ fn motors_stop_within_50_ms_when_sensor_frames_stop() {
     let mut writer = FrameWriter::new(1, 158);
     let mut buf = [0u8; 1024];
     let mut next_reply = |reader: &mut FrameReader<MavMessage>,
-                          board_end: &mut link::SerialTransport| loop {
-        while let Some(r) = reader.next_message() {
-            if let MavMessage::BALLBOT_MOTOR(data) = r.message {
-                return wire::motor_command(&data);
+                          board_end: &mut link::SerialTransport| {
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        loop {
+            while let Some(r) = reader.next_message() {
+                if let MavMessage::BALLBOT_MOTOR(data) = r.message {
+                    return wire::motor_command(&data);
+                }
             }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the autopilot sent no motor command within 5 s of a sensor frame"
+            );
+            let n = board_end
+                .recv(&mut buf, Duration::from_millis(200))
+                .unwrap();
+            reader.push(&buf[..n]);
         }
-        let n = board_end
-            .recv(&mut buf, Duration::from_millis(200))
-            .unwrap();
-        reader.push(&buf[..n]);
     };
     let mut last = MotorCommand::default();
     for _ in 0..400 {
