@@ -55,7 +55,7 @@ enum Cmd {
     /// it runs the paper's pipeline as far as this build has it.
     Sitl {
         /// No mission: stay disarmed and wait for commands.
-        #[arg(long, conflicts_with = "balance")]
+        #[arg(long, conflicts_with_all = ["balance", "identify", "track"])]
         idle: bool,
         /// Arm and hold in BALANCE (pid) or in LQR (lqr).
         #[arg(long, value_enum, conflicts_with = "identify")]
@@ -76,6 +76,7 @@ enum Cmd {
         export_qps: Option<PathBuf>,
         /// Vehicle seconds to run.
         #[arg(long)]
+        #[arg(value_parser = seconds)]
         duration: Option<f64>,
         /// Seed of the simulated sensor noise.
         #[arg(long, default_value_t = 1)]
@@ -136,6 +137,7 @@ enum Cmd {
         /// Seconds to run (until Ctrl-C if absent: the run then disarms, writes its report and
         /// saves the model).
         #[arg(long)]
+        #[arg(value_parser = seconds)]
         duration: Option<f64>,
         /// Parameter file (TOML, NAME = value).
         #[arg(long)]
@@ -218,6 +220,16 @@ fn on_ctrl_c() -> Result<Arc<AtomicBool>> {
     })
     .context("cannot install the Ctrl-C handler")?;
     Ok(flag)
+}
+
+/// A positive, finite number of seconds (`--duration`).
+fn seconds(text: &str) -> std::result::Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && s > 0.0 && s <= 1e9 => Ok(s),
+        _ => Err(format!(
+            "`{text}` is not a duration: give seconds above 0, e.g. 60"
+        )),
+    }
 }
 
 /// What each ground-station link counted, one line each.

@@ -482,3 +482,26 @@ fn interrupted_run(port: u16, path: &std::path::Path) -> Output {
     out.stderr = reader.join().unwrap().into_bytes();
     out
 }
+
+#[test]
+fn impossible_values_and_combinations_are_refused_before_anything_runs() {
+    for (args, needle) in [
+        (&["sitl", "--duration", "nan"][..], "is not a duration"),
+        (&["sitl", "--duration", "0"][..], "is not a duration"),
+        (&["sitl", "--speed", "1e-20"][..], "is not a speed"),
+        (
+            &["sitl", "--idle", "--track", "hold"][..],
+            "cannot be used with",
+        ),
+        (
+            &["sitl", "--gcs", "none", "--gcs", "udpout:127.0.0.1:14550"][..],
+            "cannot be combined",
+        ),
+        (&["sitl", "--gcs", "tcp:host:1"][..], "unknown transport"),
+    ] {
+        let out = ballbot(args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} ran");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+}
