@@ -356,7 +356,8 @@ impl Report {
         }
         if self.hub_dropped > 0 {
             out.push_str(&format!(
-                "  {} telemetry samples dropped: a client was too slow to take them\n",
+                "  {} telemetry samples skipped by clients slower than the run (a ground-station \
+                 link needs only the latest)\n",
                 self.hub_dropped
             ));
         }

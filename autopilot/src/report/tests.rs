@@ -268,7 +268,8 @@ fn the_summary_text_reads_the_typed_entries() {
          final error 0.0010 m, max tilt 1.0000 deg, max speed 0.1000 m/s\n",
         "  mpc: 10 solves, 2 constrained (1 by clarabel), 1 failed; tick with solve median \
          300.0500 us, p99 300.0500 us\n",
-        "  3 telemetry samples dropped: a client was too slow to take them\n",
+        "  3 telemetry samples skipped by clients slower than the run (a ground-station link \
+         needs only the latest)\n",
     ] {
         assert!(text.contains(line), "{line:?} not in\n{text}");
     }
