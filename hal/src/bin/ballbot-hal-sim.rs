@@ -10,7 +10,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use hal::{Emulator, Pacing, Plant, PlantParams};
-use link::{Address, SerialTransport, Transport, UdpMode, UdpTransport};
+use link::{Address, SerialTransport, Transport, UdpTransport};
 use serialport::SerialPort;
 
 /// The emulated ballbot microcontroller.
@@ -34,8 +34,18 @@ struct Cli {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Stop after this many seconds of simulated time.
-    #[arg(long)]
+    #[arg(long, value_parser = seconds)]
     duration: Option<f64>,
+}
+
+/// A positive, finite number of seconds.
+fn seconds(text: &str) -> std::result::Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && s > 0.0 && s <= 1e9 => Ok(s),
+        _ => Err(format!(
+            "`{text}` is not a duration: give seconds above 0, e.g. 25"
+        )),
+    }
 }
 
 fn main() -> Result<()> {
@@ -57,12 +67,10 @@ fn main() -> Result<()> {
         println!("{path}");
         Box::new(SerialTransport::from_port(Box::new(master)))
     } else if let Some(udp) = &cli.udp {
-        let (host, port) = udp.rsplit_once(':').context("--udp takes HOST:PORT")?;
-        let address = Address::Udp {
-            mode: UdpMode::In,
-            host: host.to_string(),
-            port: port.parse().context("--udp: the port must be a number")?,
-        };
+        // The same parsing as every other address: `--udp HOST:PORT` is `udpin:HOST:PORT`.
+        let address: Address = format!("udpin:{udp}")
+            .parse()
+            .with_context(|| format!("--udp {udp}: give HOST:PORT"))?;
         let transport = UdpTransport::open(&address)?;
         println!("udpin:{}", transport.local_addr()?);
         Box::new(transport)
