@@ -1,6 +1,7 @@
 //! One MPC solve (horizon 40, the paper's weights and bounds) on the default plant's LQR loop:
 //! an unconstrained one (a 20 cm step ahead), and one whose bounds are active (1 m ahead, moving)
-//! solved by the active-set method and, for comparison, by clarabel (the fallback).
+//! solved by the least-distance dual (the first constrained solver), by the Goldfarb-Idnani
+//! method (the second) and by clarabel (the fallback).
 
 use autopilot::mpc::{DualModeMpc, MpcSettings, SolveKind};
 use autopilot::{ModelSource, Params, PlanarModel, design_lqr};
@@ -23,12 +24,18 @@ fn bench(c: &mut Criterion) {
     c.bench_function("mpc_unconstrained", |b| {
         b.iter(|| black_box(mpc.solve(black_box(&z_rest), &step, false)))
     });
-    // Cold: from the slack bounds alone, every binding bound added (45 steps here). In a run
-    // the previous solve's active set is the start, and few bounds enter or leave.
+    // Cold: from the empty active set, every binding bound added. In a run the previous solve's
+    // active set is the start, and few bounds enter or leave.
     mpc.set_warm_start(false);
+    c.bench_function("mpc_soft_dual_cold", |b| {
+        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &far, false)))
+    });
+    // Goldfarb-Idnani, cold: from the slack bounds alone (45 steps here).
+    mpc.set_skip_soft_dual(true);
     c.bench_function("mpc_active_set_cold", |b| {
         b.iter(|| black_box(mpc.solve(black_box(&z_moving), &far, false)))
     });
+    mpc.set_skip_soft_dual(false);
     mpc.set_warm_start(true);
     mpc.set_skip_active_set(true);
     assert_eq!(mpc.solve(&z_moving, &far, false).1, SolveKind::Clarabel);

@@ -8,16 +8,20 @@
 //! `MPC_SOFT`) so a noisy state never makes it infeasible. Each solve takes, in order:
 //! 1. the unconstrained optimum (a precomputed Cholesky factor): when it meets every bound it is
 //!    the QP's optimum;
-//! 2. else a dual active-set solve ([`active_set`]), started from the active set the previous
-//!    constrained solve ended with (only the data changed, so its factors hold), or after an
-//!    unconstrained solve from that optimum with every slack at zero: dual-feasible starts, so
-//!    only the few bounds that enter or leave cost work;
-//! 3. else (iteration limit, numerical trouble) clarabel's interior point on the same softened
-//!    QP in its sparse form, data updated in place (`update_q`, `update_b`).
+//! 2. else the dual active-set method on the least-distance form ([`soft_dual`]): the slacks are
+//!    no variables (40, not 70), a softened bound's violation is priced in its dual, and only
+//!    the LDL' factor of the active rows' Gram matrix (precomputed) is updated. It starts from
+//!    the active set the previous constrained solve ended with (the factor depends on the set
+//!    alone), or after an unconstrained solve from the empty set;
+//! 3. else (iteration limit, numerical trouble) Goldfarb and Idnani's dual active-set method
+//!    ([`active_set`]) on the QP with the slacks as variables, warm-started the same way;
+//! 4. else clarabel's interior point on the same softened QP in its sparse form, data updated in
+//!    place (`update_q`, `update_b`).
 
 pub mod active_set;
 pub mod metrics;
 pub mod reference;
+pub mod soft_dual;
 pub mod tracking;
 pub mod waypoints;
 
@@ -29,6 +33,7 @@ use serde::Serialize;
 use crate::design::LqrDesign;
 use crate::params::{P, Params};
 use active_set::{ActiveSetError, DualActiveSet, Normal};
+use soft_dual::{Row, SoftDual};
 
 /// The MPC's settings (from the `MPC_*` parameters).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -137,10 +142,15 @@ pub struct DualModeMpc {
     theta: [DMatrix<f64>; 4],
     hessian: DMatrix<f64>,
     cholesky: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    /// The first constrained solver: the least-distance dual, slacks out of the variables.
+    soft_dual: SoftDual,
+    /// The second: Goldfarb-Idnani with the slacks as variables.
     active_set: DualActiveSet,
     solver: DefaultSolver<f64>,
     /// Forces the clarabel path (tests of the fallback).
     skip_active_set: bool,
+    /// Skips the least-distance dual (tests and benchmarks of the Goldfarb-Idnani path).
+    skip_soft_dual: bool,
     // Buffers, reused every solve.
     f: DVector<f64>,
     u: DVector<f64>,
@@ -152,6 +162,9 @@ pub struct DualModeMpc {
     as_linear: Vec<f64>,
     as_bounds: Vec<f64>,
     as_x: Vec<f64>,
+    sd_lo: Vec<f64>,
+    sd_hi: Vec<f64>,
+    sd_x: Vec<f64>,
 }
 
 impl std::fmt::Debug for DualModeMpc {
@@ -214,6 +227,8 @@ impl DualModeMpc {
             + DMatrix::<f64>::identity(n, n) * settings.r;
         let cholesky = hessian.clone().cholesky().ok_or(MpcError::Hessian)?;
         let active_set = Self::build_active_set(&hessian, &theta, &settings)?;
+        let soft_dual = Self::build_soft_dual(&hessian, &theta, &settings)?;
+        let sd_rows = 3 * settings.bounded + n;
         let solver = Self::build_solver(&a_m, &b_m, &settings)?;
         let (as_vars, as_rows) = (active_set.variables(), active_set.constraints());
         Ok(Self {
@@ -224,9 +239,11 @@ impl DualModeMpc {
             theta,
             hessian,
             cholesky,
+            soft_dual,
             active_set,
             solver,
             skip_active_set: false,
+            skip_soft_dual: false,
             f: DVector::zeros(n),
             u: DVector::zeros(n),
             offsets: vec![0.0; 3 * settings.bounded],
@@ -236,6 +253,9 @@ impl DualModeMpc {
             as_linear: vec![0.0; as_vars],
             as_bounds: vec![0.0; as_rows],
             as_x: vec![0.0; as_vars],
+            sd_lo: vec![0.0; sd_rows],
+            sd_hi: vec![0.0; sd_rows],
+            sd_x: vec![0.0; n],
         })
     }
 
@@ -292,6 +312,65 @@ impl DualModeMpc {
         let mut solver = DualActiveSet::new(&h, normals, initial)?;
         solver.set_iteration_limit(s.active_set_budget);
         Ok(solver)
+    }
+
+    /// The softened condensed QP for [`SoftDual`]: variables `U`; rows `|(G U)_bk + offset_bk|
+    /// <= bound_b` per bound `b` and bounded step `k`, softened with `MPC_SOFT (s + s^2 / 2)`,
+    /// then `|U_k| <= u_max`, hard.
+    fn build_soft_dual(
+        hessian: &DMatrix<f64>,
+        theta: &[DMatrix<f64>; 4],
+        s: &MpcSettings,
+    ) -> Result<SoftDual, MpcError> {
+        let (n, nc) = (s.horizon, s.bounded);
+        let mut rows = Vec::with_capacity(3 * nc + n);
+        for b in 0..3 {
+            for k in 0..nc {
+                rows.push(Row {
+                    entries: (0..n)
+                        .map(|j| (j, theta[b + 1][(k, j)]))
+                        .filter(|e| e.1 != 0.0)
+                        .collect(),
+                    scale: s.state_bounds[b],
+                    soft: Some((s.softness, s.softness)),
+                });
+            }
+        }
+        for k in 0..n {
+            rows.push(Row {
+                entries: vec![(k, 1.0)],
+                scale: s.u_max,
+                soft: None,
+            });
+        }
+        let mut solver = SoftDual::new(hessian, rows)?;
+        solver.set_iteration_limit(s.active_set_budget);
+        Ok(solver)
+    }
+
+    /// The [`SoftDual`] solve from the unconstrained optimum `self.u`; the first input.
+    fn solve_soft_dual(&mut self) -> Option<f64> {
+        let s = self.settings;
+        let (n, nc) = (s.horizon, s.bounded);
+        for b in 0..3 {
+            for k in 0..nc {
+                let offset = self.offsets[b * nc + k];
+                self.sd_lo[b * nc + k] = -s.state_bounds[b] - offset;
+                self.sd_hi[b * nc + k] = s.state_bounds[b] - offset;
+            }
+        }
+        self.sd_lo[3 * nc..].iter_mut().for_each(|v| *v = -s.u_max);
+        self.sd_hi[3 * nc..].iter_mut().for_each(|v| *v = s.u_max);
+        match self
+            .soft_dual
+            .solve(self.u.as_slice(), &self.sd_lo, &self.sd_hi, &mut self.sd_x)
+        {
+            Ok(_) if self.sd_x[0].is_finite() => {
+                self.as_x[..n].copy_from_slice(&self.sd_x);
+                Some(self.sd_x[0].clamp(-s.u_max, s.u_max))
+            }
+            _ => None,
+        }
     }
 
     /// The active-set solve of the softened QP for state `z` (with `self.f` set); the first input.
@@ -468,12 +547,18 @@ impl DualModeMpc {
         if self.meets_bounds() {
             // The next constrained solve starts afresh: the last active set is stale.
             self.active_set.forget();
+            self.soft_dual.forget();
             return (self.u[0], SolveKind::Unconstrained);
         }
-        if !self.skip_active_set
-            && let Some(u0) = self.solve_active_set()
-        {
-            return (u0, SolveKind::ActiveSet);
+        if !self.skip_active_set {
+            if !self.skip_soft_dual
+                && let Some(u0) = self.solve_soft_dual()
+            {
+                return (u0, SolveKind::ActiveSet);
+            }
+            if let Some(u0) = self.solve_active_set() {
+                return (u0, SolveKind::ActiveSet);
+            }
         }
         match self.solve_clarabel(&z, reference) {
             Some(u0) => (u0, SolveKind::Clarabel),
@@ -514,9 +599,16 @@ impl DualModeMpc {
         self.skip_active_set = skip;
     }
 
-    /// Whether the active-set method starts from the previous solve's active set (default).
+    /// Sends every constrained solve to the Goldfarb-Idnani method (then clarabel), skipping
+    /// the least-distance dual (tests and benchmarks).
+    pub fn set_skip_soft_dual(&mut self, skip: bool) {
+        self.skip_soft_dual = skip;
+    }
+
+    /// Whether the active-set methods start from the previous solve's active set (default).
     pub fn set_warm_start(&mut self, on: bool) {
         self.active_set.set_warm_start(on);
+        self.soft_dual.set_warm_start(on);
     }
 
     /// Whether the unconstrained optimum `self.u` meets every bound.
@@ -618,6 +710,9 @@ mod tests {
         let mut fast = mpc();
         let mut slow = mpc();
         slow.set_skip_active_set(true);
+        // The Goldfarb-Idnani method (slacks as variables) on the same QPs: the same optimum.
+        let mut gi = mpc();
+        gi.set_skip_soft_dual(true);
         let u_max = fast.settings().u_max;
         let mut compared = 0;
         // States from rest to beyond the bounds (a state past a bound needs the slack), and
@@ -638,6 +733,12 @@ mod tests {
                         continue;
                     }
                     assert_eq!(kind, SolveKind::ActiveSet, "{z0:?} -> {target}");
+                    let (u_gi, kind) = gi.solve(&z0, &reference, false);
+                    assert_eq!(kind, SolveKind::ActiveSet);
+                    assert!(
+                        (u_fast - u_gi).abs() < 1e-7 * u_max,
+                        "{z0:?} -> {target}: least-distance dual {u_fast}, Goldfarb-Idnani {u_gi}"
+                    );
                     let (u_slow, kind) = slow.solve(&z0, &reference, false);
                     assert_eq!(kind, SolveKind::Clarabel);
                     assert!(
