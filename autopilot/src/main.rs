@@ -66,7 +66,7 @@ enum Cmd {
         /// Write IDENTIFY's recording to this file (for `ballbot identify`).
         #[arg(long)]
         experiment: Option<PathBuf>,
-        /// Balance, identify, LQR, then TRACK: smooth-step:AXIS:METRES, square:SIDE_M:SPEED_M_S,
+        /// Balance, identify, LQR, then TRACK: smooth-step:AXIS:METRES[:SECONDS] (a 3 s transition by default), square:SIDE_M:SPEED_M_S,
         /// waypoints:SPEED_M_S:DWELL_S:X,Y[:X,Y...] (metres from where TRACK starts),
         /// circle:RADIUS_M:PERIOD_S, figure-eight:SIZE_M:PERIOD_S or hold.
         #[arg(long, conflicts_with_all = ["balance", "identify"])]

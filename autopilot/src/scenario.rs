@@ -32,7 +32,7 @@ pub enum ModelsError {
 #[allow(clippy::large_enum_variant)]
 pub enum TrackSpec {
     /// The paper's smooth step along an axis, m (3 s transition).
-    SmoothStep(Plane, f64),
+    SmoothStep(Plane, f64, f64),
     /// Waypoints from the TRACK origin (`waypoints:SPEED:DWELL:X,Y:...`, or a square:
     /// `square:SIDE:SPEED`, 2 s dwell at each corner).
     Waypoints(WaypointPath),
@@ -57,7 +57,7 @@ impl std::str::FromStr for TrackSpec {
         };
         match parts.as_slice() {
             ["hold"] => Ok(TrackSpec::Hold),
-            ["smooth-step", axis, metres] => {
+            ["smooth-step", axis, metres, rest @ ..] if rest.len() <= 1 => {
                 let axis: Plane = axis.parse().map_err(|e| format!("`{text}`: {e}"))?;
                 let d: f64 = metres
                     .parse()
@@ -67,7 +67,11 @@ impl std::str::FromStr for TrackSpec {
                         "`{text}`: the distance must be between -5 and 5 m and not zero"
                     ));
                 }
-                Ok(TrackSpec::SmoothStep(axis, d))
+                let duration = match rest {
+                    [seconds] => number(seconds, "the transition's duration")?,
+                    _ => 3.0,
+                };
+                Ok(TrackSpec::SmoothStep(axis, d, duration))
             }
             ["square", side, speed] => WaypointPath::square(
                 [0.0; 2],
@@ -111,7 +115,7 @@ impl std::str::FromStr for TrackSpec {
                 number(period, "the period")?,
             )),
             _ => Err(format!(
-                "`{text}` is not a track: use smooth-step:AXIS:METRES, square:SIDE_M:SPEED_M_S, \
+                "`{text}` is not a track: use smooth-step:AXIS:METRES[:SECONDS], square:SIDE_M:SPEED_M_S, \
                  waypoints:SPEED_M_S:DWELL_S:X,Y[:X,Y...], circle:RADIUS_M:PERIOD_S, \
                  figure-eight:SIZE_M:PERIOD_S or hold"
             )),
@@ -123,8 +127,8 @@ impl TrackSpec {
     /// The planes the path moves (x, y).
     pub fn planes(self) -> [bool; 2] {
         match self {
-            TrackSpec::SmoothStep(Plane::X, _) => [true, false],
-            TrackSpec::SmoothStep(Plane::Y, _) => [false, true],
+            TrackSpec::SmoothStep(Plane::X, ..) => [true, false],
+            TrackSpec::SmoothStep(Plane::Y, ..) => [false, true],
             _ => [true, true],
         }
     }
@@ -133,12 +137,12 @@ impl TrackSpec {
     pub fn reference(self, start: f64) -> Reference {
         let from = [0.0; 2];
         match self {
-            TrackSpec::SmoothStep(axis, distance) => Reference::SmoothStep {
+            TrackSpec::SmoothStep(axis, distance, duration) => Reference::SmoothStep {
                 axis,
                 from,
                 distance,
                 start,
-                duration: 3.0,
+                duration,
             },
             TrackSpec::Waypoints(path) => Reference::Waypoints(path.starting_at(start)),
             TrackSpec::Circle(radius, period) => Reference::Circle {
@@ -197,7 +201,7 @@ pub const HOLD_AFTER: f64 = 30.0;
 const LQR_BEFORE_TRACK: f64 = 2.0;
 
 /// The pipeline's step: 20 cm in y, as the paper.
-pub const PIPELINE_STEP: TrackSpec = TrackSpec::SmoothStep(Plane::Y, 0.2);
+pub const PIPELINE_STEP: TrackSpec = TrackSpec::SmoothStep(Plane::Y, 0.2, 3.0);
 
 impl Scenario {
     /// Its name in the report.

@@ -28,7 +28,7 @@ fn track(spec: TrackSpec, seed: u64) -> (TrackingReport, autopilot::report::Repo
 
 #[test]
 fn a_20_cm_smooth_step_settles_within_1_cm_in_5_s() {
-    let (t, report) = track(TrackSpec::SmoothStep(Plane::Y, 0.2), 1);
+    let (t, report) = track(TrackSpec::SmoothStep(Plane::Y, 0.2, 3.0), 1);
     let settle = t.settle_s.expect("settled");
     assert!(settle <= 5.0, "settled after {settle} s");
     assert!(
@@ -220,6 +220,8 @@ fn a_step_that_needs_the_bounds_is_solved_by_the_constrained_qp() {
 fn bad_track_specs_are_refused_with_the_forms_that_work() {
     for (text, needle) in [
         ("smooth-step:z:0.2", "plane"),
+        ("smooth-step:y:1:0", "duration"),
+        ("smooth-step:y:1:1:1", "is not a track"),
         ("square:1:-0.1", "speed"),
         ("square:1:5", "at most 2 m/s"),
         ("waypoints:0.1:1", "at least one waypoint"),
@@ -233,7 +235,11 @@ fn bad_track_specs_are_refused_with_the_forms_that_work() {
     }
     assert_eq!(
         "smooth-step:y:0.2".parse::<TrackSpec>().unwrap(),
-        TrackSpec::SmoothStep(Plane::Y, 0.2)
+        TrackSpec::SmoothStep(Plane::Y, 0.2, 3.0)
+    );
+    assert_eq!(
+        "smooth-step:y:1.0:1".parse::<TrackSpec>().unwrap(),
+        TrackSpec::SmoothStep(Plane::Y, 1.0, 1.0)
     );
 }
 
