@@ -85,8 +85,10 @@ impl MpcSettings {
 pub enum SolveKind {
     /// The unconstrained optimum met every bound.
     Unconstrained,
-    /// The active-set method solved the constrained QP.
+    /// The active-set method (the least-distance dual) solved the constrained QP.
     ActiveSet,
+    /// The least-distance dual could not; Goldfarb and Idnani's method solved it.
+    GoldfarbIdnani,
     /// clarabel solved the constrained QP (the active-set method could not).
     Clarabel,
     /// No solution: the MPC input is zero (LQR alone) until the next solve.
@@ -557,7 +559,7 @@ impl DualModeMpc {
                 return (u0, SolveKind::ActiveSet);
             }
             if let Some(u0) = self.solve_active_set() {
-                return (u0, SolveKind::ActiveSet);
+                return (u0, SolveKind::GoldfarbIdnani);
             }
         }
         match self.solve_clarabel(&z, reference) {
@@ -715,6 +717,7 @@ mod tests {
         gi.set_skip_soft_dual(true);
         let u_max = fast.settings().u_max;
         let mut compared = 0;
+        let mut degenerate = 0;
         // States from rest to beyond the bounds (a state past a bound needs the slack), and
         // references up to 2 m away on either side.
         for (i, tilt) in [-0.06, -0.02, 0.0, 0.03, 0.07].into_iter().enumerate() {
@@ -732,9 +735,15 @@ mod tests {
                     if kind == SolveKind::Unconstrained {
                         continue;
                     }
-                    assert_eq!(kind, SolveKind::ActiveSet, "{z0:?} -> {target}");
+                    // The least-distance dual, or (on a degenerate vertex it leaves to it)
+                    // Goldfarb-Idnani.
+                    if kind == SolveKind::GoldfarbIdnani {
+                        degenerate += 1;
+                    } else {
+                        assert_eq!(kind, SolveKind::ActiveSet, "{z0:?} -> {target}");
+                    }
                     let (u_gi, kind) = gi.solve(&z0, &reference, false);
-                    assert_eq!(kind, SolveKind::ActiveSet);
+                    assert_eq!(kind, SolveKind::GoldfarbIdnani);
                     assert!(
                         (u_fast - u_gi).abs() < 1e-7 * u_max,
                         "{z0:?} -> {target}: least-distance dual {u_fast}, Goldfarb-Idnani {u_gi}"
@@ -758,6 +767,10 @@ mod tests {
             }
         }
         assert!(compared > 50, "only {compared} constrained cases");
+        assert!(
+            degenerate * 20 <= compared,
+            "{degenerate} of {compared} left to Goldfarb-Idnani"
+        );
     }
 
     /// The softened QP's objective at `u`, every slack at its least.

@@ -81,6 +81,7 @@ pub struct SoftDual {
 }
 
 /// What adding a row to the factor found.
+#[derive(Clone, Copy)]
 enum Added {
     Yes,
     /// Dependent on the active hard rows: `work2[..q]` holds `K_A^-1 M_A m`.
@@ -276,29 +277,32 @@ impl SoftDual {
             if !have_iterate {
                 // Warm start: the worst entry leaves or switches, lambda* again.
                 let (k, leaves) = worst_k.expect("an inconsistent entry");
-                self.event(k, leaves);
+                self.event(k, leaves)?;
                 continue;
             }
             let (k, leaves) = blocking.expect("checked");
             for j in 0..self.q {
                 self.lambda[j] += alpha * (self.lambda_star[j] - self.lambda[j]);
             }
-            self.event(k, leaves);
+            self.event(k, leaves)?;
         }
     }
 
     /// Entry `k` reached zero (it leaves) or `c1` (it switches mode).
-    fn event(&mut self, k: usize, leaves: bool) {
+    fn event(&mut self, k: usize, leaves: bool) -> Result<(), ActiveSetError> {
         let r = self.active_row[k];
         let soft = self.rows[r].soft;
         let (sign, softened) = (self.sign[k], self.softened[k]);
         self.remove(k);
         if !leaves && let Some((c1, _)) = soft {
-            // Re-entered in the other mode, at the threshold (never dependent: it is regularised
-            // in soft mode, and left soft mode only because K_A stays regular without it).
-            // If dependent it stays out; the next iteration finds it violated if it must enter.
+            // Re-entered in the other mode, at the threshold. In soft mode it is regularised, never
+            // dependent; back in hard mode it can depend on the active hard rows, and then it
+            // stays out (its multiplier is lost: the dual need not fall on this step, but a solve
+            // ends only where the optimality conditions hold; a rare cycle runs into the
+            // iteration limit and the caller falls back).
             let _ = self.add(r, sign, !softened, c1);
         }
+        Ok(())
     }
 
     /// Row `r` enters on side `sign` with multiplier zero (after steps along the null
@@ -314,20 +318,24 @@ impl SoftDual {
                         return Err(ActiveSetError::IterationLimit(self.max_iterations));
                     }
                     // lambda_A -= t y, lambda_new += t, until an active hard multiplier reaches
-                    // zero (it leaves), a soft one in hard mode reaches c1 (it switches), or the
+                    // zero (it leaves), a soft one reaches c1 (it switches mode), or the
                     // entering row's reaches its c1 (it enters in soft mode, regularised).
                     let c1_new = self.rows[r].soft.map_or(f64::INFINITY, |s| s.0);
                     let mut t = c1_new - lambda_new;
                     let mut blocking = None;
                     for k in 0..self.q {
-                        if self.softened[k] {
-                            continue;
-                        }
                         let y = self.work2[k];
                         let c1 = self.rows[self.active_row[k]]
                             .soft
                             .map_or(f64::INFINITY, |s| s.0);
-                        let (step, leaves) = if y > 0.0 {
+                        let (step, leaves) = if self.softened[k] {
+                            // Down to c1 from above: it switches to hard mode.
+                            if y > 0.0 {
+                                ((self.lambda[k] - c1) / y, false)
+                            } else {
+                                continue;
+                            }
+                        } else if y > 0.0 {
                             (self.lambda[k] / y, true)
                         } else if y < 0.0 {
                             ((c1 - self.lambda[k]) / -y, false)
@@ -356,7 +364,7 @@ impl SoftDual {
                     if leaves {
                         self.lambda[k] = 0.0;
                     }
-                    self.event(k, leaves);
+                    self.event(k, leaves)?;
                 }
             }
         }
@@ -441,7 +449,7 @@ impl SoftDual {
         for j in 0..q {
             schur -= self.work[j] * self.work[j] / self.dg[j];
         }
-        if schur <= 1e-10 * diag.max(f64::MIN_POSITIVE) || !schur.is_finite() {
+        if schur <= 1e-6 * diag.max(f64::MIN_POSITIVE) || !schur.is_finite() {
             // y = K_A^-1 column: L' y = D^-1 work.
             for j in 0..q {
                 self.work2[j] = self.work[j] / self.dg[j];
