@@ -735,8 +735,7 @@ mod tests {
                     if kind == SolveKind::Unconstrained {
                         continue;
                     }
-                    // The least-distance dual, or (on a degenerate vertex it leaves to it)
-                    // Goldfarb-Idnani.
+                    // The least-distance dual (Goldfarb-Idnani only where it gives up: none here).
                     if kind == SolveKind::GoldfarbIdnani {
                         degenerate += 1;
                     } else {
@@ -767,8 +766,8 @@ mod tests {
             }
         }
         assert!(compared > 50, "only {compared} constrained cases");
-        assert!(
-            degenerate * 20 <= compared,
+        assert_eq!(
+            degenerate, 0,
             "{degenerate} of {compared} left to Goldfarb-Idnani"
         );
     }

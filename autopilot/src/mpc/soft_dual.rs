@@ -296,11 +296,55 @@ impl SoftDual {
         self.remove(k);
         if !leaves && let Some((c1, _)) = soft {
             // Re-entered in the other mode, at the threshold. In soft mode it is regularised, never
-            // dependent; back in hard mode it can depend on the active hard rows, and then it
-            // stays out (its multiplier is lost: the dual need not fall on this step, but a solve
-            // ends only where the optimality conditions hold; a rare cycle runs into the
-            // iteration limit and the caller falls back).
-            let _ = self.add(r, sign, !softened, c1);
+            // dependent; back in hard mode it can depend on the active hard rows, and then its
+            // multiplier moves onto them along the null direction (the point stays) until it is
+            // zero (it leaves) or an active multiplier meets an event.
+            let mut lambda_r = c1;
+            for _ in 0..self.cap {
+                if !matches!(self.add(r, sign, !softened, lambda_r), Added::Dependent) {
+                    return Ok(());
+                }
+                let mut t = lambda_r;
+                let mut blocking = None;
+                for j in 0..self.q {
+                    let y = self.work2[j];
+                    let c1j = self.rows[self.active_row[j]]
+                        .soft
+                        .map_or(f64::INFINITY, |s| s.0);
+                    let (step, leaves) = if self.softened[j] {
+                        if y < 0.0 {
+                            ((self.lambda[j] - c1j) / -y, false)
+                        } else {
+                            continue;
+                        }
+                    } else if y < 0.0 {
+                        (self.lambda[j] / -y, true)
+                    } else if y > 0.0 {
+                        ((c1j - self.lambda[j]) / y, false)
+                    } else {
+                        continue;
+                    };
+                    if step < t {
+                        t = step.max(0.0);
+                        blocking = Some((j, leaves));
+                    }
+                }
+                for j in 0..self.q {
+                    self.lambda[j] += t * self.work2[j];
+                }
+                lambda_r -= t;
+                let Some((j, leaves)) = blocking else {
+                    return Ok(());
+                };
+                let row = self.active_row[j];
+                let (sign_j, softened_j) = (self.sign[j], self.softened[j]);
+                self.remove(j);
+                if !leaves {
+                    let c1j = self.rows[row].soft.map_or(0.0, |s| s.0);
+                    // (if dependent in turn it stays out, its multiplier lost)
+                    let _ = self.add(row, sign_j, !softened_j, c1j);
+                }
+            }
         }
         Ok(())
     }
