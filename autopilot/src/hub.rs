@@ -41,6 +41,15 @@ pub struct Request {
     pub expires: Instant,
 }
 
+impl Request {
+    /// Answers it with a refusal, not carrying it out (never blocks).
+    pub fn refuse(self, why: &'static str) {
+        if let Some(reply) = self.reply {
+            let _ = reply.try_send(Outcome::NotNow(why));
+        }
+    }
+}
+
 /// Counters of the board link, as the run sees them.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct BoardLink {

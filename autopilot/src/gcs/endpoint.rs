@@ -10,7 +10,6 @@
 #![allow(deprecated)]
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -27,7 +26,7 @@ use super::params::ParamMirror;
 mod answers;
 mod events;
 
-use super::vehicle::{COMPONENT_ID, LinkCounters, SYSTEM_ID, Vehicle, status_text};
+use super::vehicle::{COMPONENT_ID, SYSTEM_ID, Vehicle, status_text};
 use crate::hub::HubClient;
 use crate::mode::{Command, Outcome};
 use crate::{P, Params};
@@ -119,7 +118,6 @@ pub struct Endpoint {
     mirror: ParamMirror,
     params: ParamServer,
     mission: MissionServer,
-    mission_refusal: Arc<std::sync::Mutex<Option<String>>>,
     mission_path: Option<MissionPath>,
     progress: Option<Progress>,
     streams: StreamTable,
@@ -157,16 +155,8 @@ impl Endpoint {
             reader.set_signing(Some(key.clone()));
             writer.set_signing(Some(key.clone()), config.link_id);
         }
-        let refusal = Arc::new(std::sync::Mutex::new(None));
-        let reason = refusal.clone();
-        let validator = Box::new(move |items: &[link::gcs::MissionItem]| {
-            mission_path(items).map(|_| ()).map_err(|(result, why)| {
-                if let Ok(mut slot) = reason.lock() {
-                    *slot = Some(why);
-                }
-                result
-            })
-        });
+        let validator =
+            Box::new(|items: &[link::gcs::MissionItem]| mission_path(items).map(|_| ()));
         let mission_config = MissionConfig {
             capacity: 64,
             ..MissionConfig::default()
@@ -183,7 +173,6 @@ impl Endpoint {
             mirror: ParamMirror::new(params),
             params: ParamServer::new(me),
             mission: MissionServer::new(me, mission_config, validator),
-            mission_refusal: refusal,
             mission_path: None,
             progress: None,
             streams: StreamTable::new(&STREAMS),
@@ -224,6 +213,12 @@ impl Endpoint {
                 break;
             }
         }
+        self.refresh_counters();
+        self.report
+    }
+
+    /// Brings the report's counters up to date (SYS_STATUS reads them too).
+    fn refresh_counters(&mut self) {
         let stats = self.reader.stats();
         self.report.frames = stats.frames;
         self.report.bad_frames = stats.bad_frames();
@@ -231,16 +226,6 @@ impl Endpoint {
         self.report.unsigned_dropped = stats.unsigned_dropped;
         self.report.bad_signature = stats.bad_signature;
         self.report.samples_dropped = self.client.dropped();
-        self.report
-    }
-
-    fn counters(&self) -> LinkCounters {
-        let stats = self.reader.stats();
-        LinkCounters {
-            bad_frames: stats.bad_frames(),
-            unsigned_dropped: stats.unsigned_dropped,
-            samples_dropped: self.client.dropped(),
-        }
     }
 
     fn text(&mut self, severity: MavSeverity, text: &str) {
@@ -287,6 +272,7 @@ impl Endpoint {
                 }
             }
         }
+        self.refresh_counters();
     }
 
     /// Handles one message; `trusted`: with signing on, only a signed heartbeat keeps the

@@ -18,6 +18,7 @@ use link::common::{
 
 use hal::SensorStatus;
 
+use super::LinkReport;
 use crate::Mode;
 use crate::hub::TickSample;
 
@@ -28,17 +29,6 @@ pub const COMPONENT_ID: u8 = 1;
 
 /// Modes in the order AVAILABLE_MODES lists them (index 1 is the first).
 pub const MODES: [Mode; 6] = Mode::ALL;
-
-/// What one ground-station link counts, for SYS_STATUS.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct LinkCounters {
-    /// Frames lost on this link (bad CRC, unknown message, unsupported flags).
-    pub bad_frames: u64,
-    /// Frames dropped for want of a valid signature.
-    pub unsigned_dropped: u64,
-    /// Telemetry samples this link was too slow to take.
-    pub samples_dropped: u64,
-}
 
 /// The vehicle's latest state.
 #[derive(Debug, Clone, Copy, Default)]
@@ -110,7 +100,7 @@ impl Vehicle {
     /// board link's bad frames, `errors_count1` this link's bad frames, `errors_count2` its
     /// frames dropped for want of a signature, `errors_count3` the telemetry samples it was too
     /// slow to take, `errors_count4` the board's missed frames.
-    pub fn sys_status(&self, link: &LinkCounters) -> MavMessage {
+    pub fn sys_status(&self, link: &LinkReport) -> MavMessage {
         let imu = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
             | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL;
         let trackball = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_OPTICAL_FLOW;

@@ -20,6 +20,7 @@
 //! `H`, the constraint normals and the initial active set are fixed when the solver is built;
 //! `a` and `b` change per solve. A solve allocates nothing.
 
+use super::warm_start::WarmStart;
 use nalgebra::{DMatrix, DVector};
 
 /// Why a solve stopped without an optimum.
@@ -57,12 +58,8 @@ pub struct DualActiveSet {
     initial: Vec<usize>,
     j_initial: DMatrix<f64>,
     r_initial: DMatrix<f64>,
-    max_iterations: usize,
+    budget: WarmStart,
     tolerance: f64,
-    /// Start from the previous solve's active set.
-    warm_start: bool,
-    /// `j`, `r` and `active` hold the last successful solve's factors.
-    has_previous: bool,
     // Work, reused every solve.
     j: DMatrix<f64>,
     r: DMatrix<f64>,
@@ -102,10 +99,8 @@ impl DualActiveSet {
             initial: Vec::new(),
             j_initial: l_inv.transpose(),
             r_initial: DMatrix::zeros(n, n),
-            max_iterations: 10 * (m + n),
+            budget: WarmStart::new(10 * (m + n)),
             tolerance: 1e-9,
-            warm_start: true,
-            has_previous: false,
             j: DMatrix::zeros(n, n),
             r: DMatrix::zeros(n, n),
             active: Vec::with_capacity(n),
@@ -134,19 +129,18 @@ impl DualActiveSet {
     /// Whether a solve starts from the previous solve's active set (default) or from the initial
     /// one.
     pub fn set_warm_start(&mut self, on: bool) {
-        self.warm_start = on;
-        self.has_previous = false;
+        self.budget.set_enabled(on);
     }
 
     /// At most `limit` constraints added or dropped per solve (the default is generous:
     /// ten per constraint and variable).
     pub fn set_iteration_limit(&mut self, limit: usize) {
-        self.max_iterations = limit.max(1);
+        self.budget.set_iteration_limit(limit);
     }
 
     /// The next solve starts from the initial active set.
     pub fn forget(&mut self) {
-        self.has_previous = false;
+        self.budget.forget();
     }
 
     /// Number of variables.
@@ -169,8 +163,7 @@ impl DualActiveSet {
         assert_eq!(a.len(), n, "linear term length");
         assert_eq!(b.len(), self.normals.len(), "one bound per normal");
         assert_eq!(x.len(), n, "solution length");
-        let warm = self.warm_start && self.has_previous;
-        self.has_previous = false;
+        let warm = self.budget.begin();
         if !warm {
             self.load_initial();
         }
@@ -181,8 +174,7 @@ impl DualActiveSet {
             self.drop(k);
         }
         let found = self.add_violated(b, x, iterations);
-        self.has_previous = found.is_ok();
-        found
+        self.budget.end(found)
     }
 
     /// The main loop from a dual-feasible point.
@@ -217,9 +209,7 @@ impl DualActiveSet {
             // Step towards meeting p, dropping blocking constraints, until p is met.
             loop {
                 iterations += 1;
-                if iterations > self.max_iterations {
-                    return Err(ActiveSetError::IterationLimit(self.max_iterations));
-                }
+                self.budget.check(iterations)?;
                 let q = self.active.len();
                 self.set_d(p);
                 // Primal direction z = J2 d2, dual direction R^-1 d1.

@@ -23,6 +23,7 @@ pub mod metrics;
 pub mod reference;
 pub mod soft_dual;
 pub mod tracking;
+pub mod warm_start;
 pub mod waypoints;
 
 use clarabel::algebra::CscMatrix;

@@ -32,6 +32,7 @@
 //! solve can start from the set the previous one ended with (warm start): only the few rows
 //! that enter or leave cost work. Nothing is allocated in a solve.
 
+use super::warm_start::WarmStart;
 use nalgebra::DMatrix;
 
 use super::active_set::ActiveSetError;
@@ -57,10 +58,8 @@ pub struct SoftDual {
     hinv_a: Vec<f64>,
     /// `a_r' H^-1 a_s`, row-major.
     gram: Vec<f64>,
-    max_iterations: usize,
+    budget: WarmStart,
     tolerance: f64,
-    warm_start: bool,
-    has_previous: bool,
     // The active set: row, side (+1 lower bound, -1 upper), soft mode, multiplier.
     q: usize,
     active_row: Vec<usize>,
@@ -122,10 +121,8 @@ impl SoftDual {
             n,
             hinv_a,
             gram,
-            max_iterations: 10 * (m + n),
+            budget: WarmStart::new(10 * (m + n)),
             tolerance: 1e-9,
-            warm_start: true,
-            has_previous: false,
             q: 0,
             active_row: vec![0; cap],
             sign: vec![0.0; cap],
@@ -145,18 +142,17 @@ impl SoftDual {
 
     /// Whether a solve starts from the previous solve's active set (default) or from none.
     pub fn set_warm_start(&mut self, on: bool) {
-        self.warm_start = on;
-        self.has_previous = false;
+        self.budget.set_enabled(on);
     }
 
     /// At most `limit` iterations (rows added, dropped or switched) per solve.
     pub fn set_iteration_limit(&mut self, limit: usize) {
-        self.max_iterations = limit.max(1);
+        self.budget.set_iteration_limit(limit);
     }
 
     /// The next solve starts from the empty active set.
     pub fn forget(&mut self) {
-        self.has_previous = false;
+        self.budget.forget();
     }
 
     /// Number of rows active at the last solve's end.
@@ -180,8 +176,7 @@ impl SoftDual {
         assert_eq!(x_unc.len(), self.n, "unconstrained optimum length");
         assert_eq!(x.len(), self.n, "solution length");
         assert!(lo.len() == m && hi.len() == m, "one bound each per row");
-        let warm = self.warm_start && self.has_previous;
-        self.has_previous = false;
+        let warm = self.budget.begin();
         if !warm {
             self.clear();
         }
@@ -192,8 +187,7 @@ impl SoftDual {
             self.d[2 * r + 1] = ax - hi[r];
         }
         let found = self.iterate(x_unc, lo, hi, x, warm);
-        self.has_previous = found.is_ok();
-        found
+        self.budget.end(found)
     }
 
     fn clear(&mut self) {
@@ -223,9 +217,7 @@ impl SoftDual {
         }
         loop {
             iterations += 1;
-            if iterations > self.max_iterations {
-                return Err(ActiveSetError::IterationLimit(self.max_iterations));
-            }
+            self.budget.check(iterations)?;
             self.solve_lambda_star();
             // Consistency, and the first event on the way from lambda to lambda*.
             let mut alpha = f64::INFINITY;
@@ -358,9 +350,7 @@ impl SoftDual {
                 Added::Yes => return Ok(()),
                 Added::Dependent => {
                     *iterations += 1;
-                    if *iterations > self.max_iterations {
-                        return Err(ActiveSetError::IterationLimit(self.max_iterations));
-                    }
+                    self.budget.check(*iterations)?;
                     // lambda_A -= t y, lambda_new += t, until an active hard multiplier reaches
                     // zero (it leaves), a soft one reaches c1 (it switches mode), or the
                     // entering row's reaches its c1 (it enters in soft mode, regularised).

@@ -35,6 +35,35 @@ pub enum WorkerResult {
     Panicked(Arc<str>),
 }
 
+impl WorkerResult {
+    /// The event that tells the run's clients.
+    pub fn event(&self) -> crate::hub::RunEvent {
+        match self {
+            WorkerResult::Done(outcomes) => crate::hub::RunEvent::Identified(outcomes.clone()),
+            WorkerResult::Panicked(why) => crate::hub::RunEvent::IdentificationFailed(why.clone()),
+        }
+    }
+}
+
+/// What the run's identifications left, for its summary.
+#[derive(Debug, Default)]
+pub struct Results {
+    /// Each plane's identification.
+    pub identifications: Vec<IdentifyOutcome>,
+    /// Workers that failed, with the message.
+    pub failures: Vec<String>,
+}
+
+impl Results {
+    /// Adds a finished worker's result.
+    pub fn add(&mut self, result: WorkerResult) {
+        match result {
+            WorkerResult::Done(outcomes) => self.identifications.extend(outcomes.iter().cloned()),
+            WorkerResult::Panicked(why) => self.failures.push(why.to_string()),
+        }
+    }
+}
+
 /// The recording and the worker.
 #[derive(Debug, Default)]
 pub struct Identifier {

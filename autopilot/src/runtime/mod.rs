@@ -142,11 +142,7 @@ impl Inbox {
                     break;
                 };
                 if now > request.expires {
-                    if let Some(reply) = request.reply {
-                        let _ = reply.try_send(Outcome::NotNow(
-                            "came too late (the control loop was busy): nothing was done",
-                        ));
-                    }
+                    request.refuse("came too late (the control loop was busy): nothing was done");
                     continue;
                 }
                 self.commands.push(request.command);
@@ -168,6 +164,28 @@ impl Inbox {
     }
 }
 
+/// Offers a tick to the hub's clients: its events, then its sample.
+fn publish_tick(
+    hub: Option<&Hub>,
+    frame: &SensorFrame,
+    out: &TickOutput,
+    tick_us: f64,
+    tick_period: f64,
+    board: BoardLink,
+) {
+    let Some(hub) = hub else {
+        return;
+    };
+    publish_events(Some(hub), frame.time_us, &out.events);
+    hub.publish(&Sample::Tick(TickSample {
+        telemetry: out.telemetry,
+        sensors: frame.status,
+        tick_us: tick_us as f32,
+        budget_us: (tick_period * 1e6) as f32,
+        board,
+    }));
+}
+
 fn publish_events(hub: Option<&Hub>, t_us: u64, events: &Events) {
     if let Some(hub) = hub {
         for event in events.iter() {
@@ -185,9 +203,7 @@ fn refuse_requests(hub: Option<&Hub>, why: &'static str) {
         return;
     };
     while let Some(request) = hub.next_request() {
-        if let Some(reply) = request.reply {
-            let _ = reply.try_send(Outcome::NotNow(why));
-        }
+        request.refuse(why);
     }
 }
 
@@ -268,8 +284,7 @@ pub fn run(
     let mut stats = RunStats::new(config.settle, config.export_qps.is_some());
     let mut schedule = Schedule::new(&config.schedule);
     let mut identifier = identification::Identifier::default();
-    let mut identifications = Vec::new();
-    let mut identification_failures = Vec::new();
+    let mut results = identification::Results::default();
     let mut inbox = Inbox::new();
     let mut silence = SilenceWatch::new();
     let mut first_time: Option<u64> = None;
@@ -326,16 +341,8 @@ pub fn run(
                 board.write_command(&out.motor)?;
                 stats.sent(&out.motor);
                 // The clients see the disarm too (their last heartbeat says disarmed).
-                if let Some(hub) = hub {
-                    publish_events(Some(hub), frame.time_us, &out.events);
-                    hub.publish(&Sample::Tick(TickSample {
-                        telemetry: out.telemetry,
-                        sensors: frame.status,
-                        tick_us: 0.0,
-                        budget_us: (tick_period * 1e6) as f32,
-                        board: board_link(board, stats.frame_timeouts),
-                    }));
-                }
+                let link = board_link(board, stats.frame_timeouts);
+                publish_tick(hub, &frame, &out, 0.0, tick_period, link);
             }
             refuse_requests(hub, "the run has ended");
             break;
@@ -366,37 +373,19 @@ pub fn run(
             // Several weights set in one tick: one redesign.
             redesign(core);
         }
-        if let Some(hub) = hub {
-            publish_events(Some(hub), frame.time_us, &out.events);
-            hub.publish(&Sample::Tick(TickSample {
-                telemetry: out.telemetry,
-                sensors: frame.status,
-                tick_us: tick_us as f32,
-                budget_us: (tick_period * 1e6) as f32,
-                board: board_link(board, stats.frame_timeouts),
-            }));
-        }
-        match identifier.finished(config.identify.wait) {
-            Some(WorkerResult::Done(outcomes)) => {
-                if identification::adopt(core, &outcomes)
-                    && let Some(mode) = config.identify.then
-                {
-                    inbox.queued.push(Command::SetMode(mode));
-                }
-                if let Some(hub) = hub {
-                    hub.publish(&Sample::Event(RunEvent::Identified(outcomes.clone())));
-                }
-                identifications.extend(outcomes.iter().cloned());
+        let link = board_link(board, stats.frame_timeouts);
+        publish_tick(hub, &frame, &out, tick_us, tick_period, link);
+        if let Some(result) = identifier.finished(config.identify.wait) {
+            if let WorkerResult::Done(outcomes) = &result
+                && identification::adopt(core, outcomes)
+                && let Some(mode) = config.identify.then
+            {
+                inbox.queued.push(Command::SetMode(mode));
             }
-            Some(WorkerResult::Panicked(message)) => {
-                if let Some(hub) = hub {
-                    hub.publish(&Sample::Event(RunEvent::IdentificationFailed(
-                        message.clone(),
-                    )));
-                }
-                identification_failures.push(message.to_string());
+            if let Some(hub) = hub {
+                hub.publish(&Sample::Event(result.event()));
             }
-            None => {}
+            results.add(result);
         }
         observe(&out, board);
         if config.stop_on_fall && board.plant().is_some_and(|p| p.fallen()) {
@@ -406,10 +395,8 @@ pub fn run(
     }
     // The run ended before the identification did (a board faster than real time): its
     // result still belongs in the report (and `--save-model`), though nothing flew it.
-    match identifier.finished(true) {
-        Some(WorkerResult::Done(outcomes)) => identifications.extend(outcomes.iter().cloned()),
-        Some(WorkerResult::Panicked(message)) => identification_failures.push(message.to_string()),
-        None => {}
+    if let Some(result) = identifier.finished(true) {
+        results.add(result);
     }
     if let Some(hub) = hub {
         hub.publish(&Sample::Event(RunEvent::Ended(final_mode)));
@@ -433,8 +420,8 @@ pub fn run(
         failsafes: stats.failsafes,
         refusals: stats.refusals,
         frame_timeouts: stats.frame_timeouts,
-        identifications,
-        identification_failures,
+        identifications: results.identifications,
+        identification_failures: results.failures,
         hub_dropped: hub.map_or(0, Hub::dropped),
         tracking,
         mpc_counts: stats.mpc_counts,

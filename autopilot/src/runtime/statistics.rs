@@ -13,7 +13,7 @@ use crate::mpc::reference::Reference;
 use crate::mpc::{ExportedQp, QpStructure, SolveKind};
 use crate::stats::{CommandHash, Magnitude, TickTimes};
 
-/// Refusals kept for the report (and logged); the rest are only counted.
+/// Refusals kept for the report (and logged); later ones reach the clients as events only.
 const MAX_REFUSALS_KEPT: usize = 200;
 
 /// A failsafe as it went into the report.
@@ -63,8 +63,6 @@ pub struct RunStats {
     pub frame_timeouts: u64,
     /// MPC solve counts.
     pub mpc_counts: MpcCounts,
-    /// Every refused command, kept or not.
-    pub refused: u64,
     settle: f64,
     armed_at: Option<f64>,
     identify_seen_at: Option<f64>,
@@ -87,7 +85,6 @@ impl RunStats {
             refusals: Vec::new(),
             frame_timeouts: 0,
             mpc_counts: MpcCounts::default(),
-            refused: 0,
             settle,
             armed_at: None,
             identify_seen_at: None,
@@ -124,14 +121,11 @@ impl RunStats {
                     self.armed_at = Some(t);
                 }
             }
-            Event::Refused(command, why) => {
-                // Refusals can come from the network at any rate: the first ones are logged
-                // and kept, the rest counted.
-                self.refused += 1;
-                if self.refusals.len() < MAX_REFUSALS_KEPT {
-                    tracing::warn!(t, ?command, why, "command refused");
-                    self.refusals.push((t, *command, *why));
-                }
+            // Refusals can come from the network at any rate: the first ones are logged and
+            // kept, the rest reach the clients as events only.
+            Event::Refused(command, why) if self.refusals.len() < MAX_REFUSALS_KEPT => {
+                tracing::warn!(t, ?command, why, "command refused");
+                self.refusals.push((t, *command, *why));
             }
             _ => {}
         }

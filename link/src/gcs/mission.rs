@@ -27,8 +27,10 @@ mod upload;
 pub use item::MissionItem;
 
 /// Checks a complete uploaded mission; its error is the MISSION_ACK result (e.g.
-/// MAV_MISSION_UNSUPPORTED for a command we do not follow, MAV_MISSION_UNSUPPORTED_FRAME).
-pub type MissionValidator = Box<dyn FnMut(&[MissionItem]) -> Result<(), MavMissionResult> + Send>;
+/// MAV_MISSION_UNSUPPORTED for a command we do not follow, MAV_MISSION_UNSUPPORTED_FRAME) and
+/// why, for the owner to tell the user ([`MissionServer::refusal`]).
+pub type MissionValidator =
+    Box<dyn FnMut(&[MissionItem]) -> Result<(), (MavMissionResult, String)> + Send>;
 
 /// Limits and timing of the mission server.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -92,6 +94,8 @@ pub struct MissionServer {
     identity: Identity,
     config: MissionConfig,
     validator: MissionValidator,
+    /// Why the validator refused the last upload.
+    refusal: Option<String>,
     items: Vec<MissionItem>,
     current: u16,
     transfer: Transfer,
@@ -127,11 +131,17 @@ impl MissionServer {
             identity,
             config,
             validator,
+            refusal: None,
             items: Vec::new(),
             current: 0,
             transfer: Transfer::Idle,
             last_ack: None,
         }
+    }
+
+    /// Why the validator refused the last upload (after [`MissionEvent::Rejected`]).
+    pub fn refusal(&self) -> Option<&str> {
+        self.refusal.as_deref()
     }
 
     /// The stored mission.

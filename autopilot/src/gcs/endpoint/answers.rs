@@ -180,7 +180,7 @@ impl Endpoint {
     pub(super) fn build(&self, id: u32) -> Option<MavMessage> {
         match id {
             0 => Some(self.vehicle.heartbeat()),
-            1 => Some(self.vehicle.sys_status(&self.counters())),
+            1 => Some(self.vehicle.sys_status(&self.report)),
             2 => Some(self.vehicle.system_time(unix_us())),
             30 => self.vehicle.attitude(),
             32 => self.vehicle.local_position(),

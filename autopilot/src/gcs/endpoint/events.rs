@@ -26,11 +26,9 @@ impl Endpoint {
             }
             MissionEvent::Rejected(result) => {
                 let why = self
-                    .mission_refusal
-                    .lock()
-                    .ok()
-                    .and_then(|mut slot| slot.take())
-                    .unwrap_or_else(|| format!("{result:?}"));
+                    .mission
+                    .refusal()
+                    .map_or_else(|| format!("{result:?}"), str::to_string);
                 self.text(
                     MavSeverity::MAV_SEVERITY_WARNING,
                     &format!("mission refused: {why}"),

@@ -22,7 +22,10 @@ fn server(capacity: u16) -> MissionServer {
                 .iter()
                 .any(|i| i.command == MavCmd::MAV_CMD_NAV_LOITER_TIME)
             {
-                Err(MavMissionResult::MAV_MISSION_UNSUPPORTED)
+                Err((
+                    MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                    "not a waypoint".to_string(),
+                ))
             } else {
                 Ok(())
             }

@@ -15,6 +15,8 @@ impl MissionServer {
         now: Instant,
         out: &mut Vec<MavMessage>,
     ) -> Option<MissionEvent> {
+        // A refusal here is the protocol's, not the validator's.
+        self.refusal = None;
         let refuse = |out: &mut Vec<MavMessage>, result| {
             out.push(ack(from, result, mission_type));
             Some(MissionEvent::Rejected(result))
@@ -99,6 +101,7 @@ impl MissionServer {
         items: Vec<MissionItem>,
         out: &mut Vec<MavMessage>,
     ) -> Option<MissionEvent> {
+        self.refusal = None;
         let (result, event) = match (self.validator)(&items) {
             Ok(()) => {
                 let count = u16::try_from(items.len()).unwrap_or(u16::MAX);
@@ -113,7 +116,10 @@ impl MissionServer {
                     MissionEvent::Accepted(count),
                 )
             }
-            Err(result) => (result, MissionEvent::Rejected(result)),
+            Err((result, why)) => {
+                self.refusal = Some(why);
+                (result, MissionEvent::Rejected(result))
+            }
         };
         let answer = ack(from, result, MISSION);
         out.push(answer.clone());
