@@ -1,44 +1,31 @@
-//! The vehicle interface that mission scripts see. The autopilot implements [`Vehicle`]; the
-//! rhai mission runtime (a later issue) exposes it to scripts, with every blocking call waiting
-//! in vehicle time.
+//! Missions: rhai scripts that sequence a run (arming, excitation, identification, paths),
+//! sandboxed and run in vehicle time against a [`Vehicle`] the autopilot implements.
+//!
+//! - [`Mission`]: a compiled, checked mission file; [`Mission::run`] runs it to its
+//!   [`MissionEnd`].
+//! - [`Vehicle`]: what the vehicle functions call; every call that waits returns within one
+//!   tick when the mission is aborted.
+//! - [`Limits`]: the sandbox's bounds. [`Journal`]: what the mission did, for the report.
+//!
+//! The functions a script calls are documented with an example each in `missions/API.md`.
 
-/// Why a vehicle call failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum VehicleError {
-    /// The autopilot refused the request, with its reason.
-    #[error("refused: {0}")]
-    Refused(String),
-    /// The mission was aborted while the call waited.
-    #[error("aborted")]
-    Aborted,
-}
+mod api;
+mod args;
+mod budget;
+mod check;
+mod journal;
+mod limits;
+mod run;
+mod sandbox;
+mod vehicle;
 
-/// What a mission can ask of the vehicle.
-pub trait Vehicle {
-    /// Arms into BALANCE.
-    ///
-    /// # Errors
-    /// [`VehicleError::Refused`] with the commander's reason.
-    fn arm(&mut self) -> Result<(), VehicleError>;
-
-    /// Disarms.
-    ///
-    /// # Errors
-    /// [`VehicleError::Refused`] when not armed.
-    fn disarm(&mut self) -> Result<(), VehicleError>;
-
-    /// Switches mode by name (`BALANCE`, `IDENTIFY`, `LQR`, `TRACK`).
-    ///
-    /// # Errors
-    /// [`VehicleError::Refused`] with the commander's reason.
-    fn set_mode(&mut self, mode: &str) -> Result<(), VehicleError>;
-
-    /// Waits this many seconds of vehicle time.
-    ///
-    /// # Errors
-    /// [`VehicleError::Aborted`].
-    fn wait(&mut self, seconds: f64) -> Result<(), VehicleError>;
-
-    /// The current mode's name.
-    fn mode(&self) -> String;
-}
+pub use api::{FUNCTIONS, state_map};
+pub use check::Problem;
+pub use journal::{Journal, Step};
+pub use limits::Limits;
+pub use rhai::{Dynamic, Map};
+pub use run::{Mission, MissionEnd, MissionError};
+pub use vehicle::{
+    Excitation, Fits, Identified, PathSpec, PlaneModel, PlaneState, Recording, Vehicle,
+    VehicleError, VehicleState,
+};
