@@ -93,6 +93,8 @@ pub enum RunEvent {
     Identified(Arc<[crate::runtime::IdentifyOutcome]>),
     /// The identification worker failed (it panicked): nothing was identified.
     IdentificationFailed(Arc<str>),
+    /// A mission's message (its `log`, or why it was aborted).
+    MissionLog(Arc<str>),
     /// The run ended, in this mode.
     Ended(Mode),
 }

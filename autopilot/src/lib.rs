@@ -13,14 +13,15 @@ pub mod gcs;
 pub mod hub;
 pub mod identify;
 pub mod lqr;
+pub mod mission;
 pub mod mode;
 pub mod model;
 pub mod mpc;
 pub mod params;
 pub mod report;
+pub mod robot;
 pub mod runtime;
 pub mod saved_model;
-pub mod scenario;
 pub mod sitl;
 pub mod stats;
 

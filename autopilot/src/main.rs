@@ -6,17 +6,16 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 use anyhow::{Context, Result};
+use autopilot::Params;
 use autopilot::identify::experiment::Experiment;
 use autopilot::identify::{IdentifySettings, identify_plane};
+use autopilot::mission::shortcuts::Shortcut;
 use autopilot::report::Report;
-use autopilot::runtime::{IdentifyConfig, RunConfig, Speed, run};
-use autopilot::sitl::{Scenario, SitlOptions, TrackSpec};
-use autopilot::{Core, Mode, Params};
+use autopilot::runtime::Speed;
+use autopilot::sitl::{MissionChoice, SitlOptions, TrackSpec};
 use clap::{Parser, Subcommand, ValueEnum};
-use hal::MavlinkBoard;
 
 /// The ballbot autopilot.
 #[derive(Debug, Parser)]
@@ -51,9 +50,12 @@ enum IdentifyPlanes {
 // Holds a `TrackSpec` inline; parsed once.
 #[allow(clippy::large_enum_variant)]
 enum Cmd {
-    /// Software in the loop: the autopilot against the simulated plant. With no shortcut flag
-    /// it runs the paper's pipeline as far as this build has it.
+    /// Software in the loop: the autopilot against the simulated plant. With no mission and
+    /// no shortcut flag it runs the paper's pipeline (missions/paper.rhai, built in).
     Sitl {
+        /// Run this mission script (rhai; see missions/API.md).
+        #[arg(long, conflicts_with_all = ["idle", "balance", "identify", "track"])]
+        mission: Option<PathBuf>,
         /// No mission: stay disarmed and wait for commands.
         #[arg(long, conflicts_with_all = ["balance", "identify", "track"])]
         idle: bool,
@@ -69,8 +71,8 @@ enum Cmd {
         /// Balance, identify, LQR, then TRACK: smooth-step:AXIS:METRES[:SECONDS] (a 3 s transition by default), square:SIDE_M:SPEED_M_S,
         /// waypoints:SPEED_M_S:DWELL_S:X,Y[:X,Y...] (metres from where TRACK starts),
         /// circle:RADIUS_M:PERIOD_S, figure-eight:SIZE_M:PERIOD_S or hold.
-        #[arg(long, conflicts_with_all = ["balance", "identify"])]
-        track: Option<TrackSpec>,
+        #[arg(long, conflicts_with_all = ["balance", "identify"], value_parser = track_arg)]
+        track: Option<(TrackSpec, String)>,
         /// Write every QP the MPC solved to this JSON file (for bench/mpc_osqp.py).
         #[arg(long)]
         export_qps: Option<PathBuf>,
@@ -109,12 +111,15 @@ enum Cmd {
         #[arg(long)]
         gcs_key: Option<PathBuf>,
     },
-    /// Run against a board: the robot's microcontroller or the emulated one. With no scenario
-    /// flag it stays disarmed.
+    /// Run against a board: the robot's microcontroller or the emulated one. With no mission
+    /// and no shortcut flag it stays disarmed.
     Run {
         /// The board: serial:/dev/ttyACM0:921600 or udp:HOST:PORT.
         #[arg(long)]
         hal: String,
+        /// Run this mission script (rhai; see missions/API.md).
+        #[arg(long, conflicts_with_all = ["balance", "identify", "track", "pipeline"])]
+        mission: Option<PathBuf>,
         /// Arm and hold in BALANCE (pid) or in LQR (lqr, needs MDL_USE and the MDL_* model).
         #[arg(long, value_enum, conflicts_with_all = ["identify", "track", "pipeline"])]
         balance: Option<BalanceWith>,
@@ -123,8 +128,8 @@ enum Cmd {
         identify: Option<IdentifyPlanes>,
         /// Balance, identify the planes the path needs (unless --params has their model), LQR,
         /// then TRACK the path (the forms of `ballbot sitl --track`).
-        #[arg(long, conflicts_with = "pipeline")]
-        track: Option<TrackSpec>,
+        #[arg(long, conflicts_with = "pipeline", value_parser = track_arg)]
+        track: Option<(TrackSpec, String)>,
         /// The paper's pipeline: balance, identify y, LQR, TRACK a 20 cm smooth step in y.
         #[arg(long)]
         pipeline: bool,
@@ -172,6 +177,12 @@ enum Cmd {
         #[arg(long)]
         save_model: Option<PathBuf>,
     },
+    /// Check a mission script without running it: its syntax, and every function it calls
+    /// with its number of arguments (errors with line and column; exit status 1).
+    Check {
+        /// The mission file.
+        mission: PathBuf,
+    },
     /// List the parameters (name, value, range, unit, description).
     Params {
         /// Read values from this file first.
@@ -202,7 +213,14 @@ fn write_report(report: &Report, path: Option<&PathBuf>) -> Result<()> {
         let json = serde_json::to_string_pretty(report)?;
         std::fs::write(path, json)
             .with_context(|| format!("cannot write the report to {}", path.display()))?;
-        println!("  report written to {}", path.display());
+        let markdown = path.with_extension("md");
+        std::fs::write(&markdown, report.markdown())
+            .with_context(|| format!("cannot write the report to {}", markdown.display()))?;
+        println!(
+            "  report written to {} and {}",
+            path.display(),
+            markdown.display()
+        );
     }
     Ok(())
 }
@@ -272,20 +290,42 @@ fn gcs_options(
     })
 }
 
-/// The scenario the shortcut flags ask for, if any.
-fn scenario_of(
+/// The built-in mission the shortcut flags ask for, if any.
+fn shortcut_of(
     balance: Option<BalanceWith>,
     identify: Option<IdentifyPlanes>,
-    track: Option<TrackSpec>,
-) -> Option<Scenario> {
+    track: Option<(TrackSpec, String)>,
+) -> Option<Shortcut> {
     match (balance, identify, track) {
-        (Some(BalanceWith::Pid), _, _) => Some(Scenario::BalancePid),
-        (Some(BalanceWith::Lqr), _, _) => Some(Scenario::BalanceLqr),
-        (None, Some(IdentifyPlanes::X), _) => Some(Scenario::Identify([true, false])),
-        (None, Some(IdentifyPlanes::Y), _) => Some(Scenario::Identify([false, true])),
-        (None, Some(IdentifyPlanes::Both), _) => Some(Scenario::Identify([true, true])),
-        (None, None, Some(spec)) => Some(Scenario::Track(spec)),
+        (Some(b), _, _) => Some(Shortcut::Balance {
+            lqr: b == BalanceWith::Lqr,
+        }),
+        (None, Some(IdentifyPlanes::X), _) => Some(Shortcut::Identify([true, false])),
+        (None, Some(IdentifyPlanes::Y), _) => Some(Shortcut::Identify([false, true])),
+        (None, Some(IdentifyPlanes::Both), _) => Some(Shortcut::Identify([true, true])),
+        (None, None, Some((spec, text))) => Some(Shortcut::Track(spec, text)),
         (None, None, None) => None,
+    }
+}
+
+/// A path spec with its text (the mission gets the text).
+fn track_arg(text: &str) -> std::result::Result<(TrackSpec, String), String> {
+    Ok((text.parse::<TrackSpec>()?, text.to_string()))
+}
+
+/// How a mission ended, as the command's result: a failure is an error (after the report).
+fn mission_result(mission: Option<&autopilot::mission::MissionReport>) -> Result<()> {
+    match mission.map(|m| &m.end) {
+        Some(missions::MissionEnd::Failed {
+            message,
+            line,
+            column,
+        }) => anyhow::bail!("the mission failed at line {line}, column {column}: {message}"),
+        Some(missions::MissionEnd::Aborted(why)) => {
+            eprintln!("ballbot: the mission was aborted: {why}");
+            Ok(())
+        }
+        _ => Ok(()),
     }
 }
 
@@ -312,6 +352,7 @@ fn main() -> Result<()> {
     init_tracing(cli.verbose);
     match cli.command {
         Cmd::Sitl {
+            mission,
             idle,
             balance,
             identify,
@@ -331,15 +372,16 @@ fn main() -> Result<()> {
         } => {
             let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
             let speed = speed.unwrap_or(if idle { Speed::Factor(1.0) } else { Speed::Max });
-            let scenario = if idle {
-                Scenario::Idle
-            } else {
-                scenario_of(balance, identify, track).unwrap_or(Scenario::Pipeline)
+            let mission = match (mission, idle) {
+                (Some(path), _) => MissionChoice::File(path),
+                (None, true) => MissionChoice::Idle,
+                (None, false) => MissionChoice::Shortcut(
+                    shortcut_of(balance, identify, track).unwrap_or(Shortcut::Paper),
+                ),
             };
-
             let initial_tilt_deg = initial_tilt.map(|v| [v[0], v.get(1).copied().unwrap_or(0.0)]);
             let options = SitlOptions {
-                scenario,
+                mission,
                 seed,
                 speed,
                 duration,
@@ -361,9 +403,11 @@ fn main() -> Result<()> {
             if report_data.fallen {
                 anyhow::bail!("the robot fell");
             }
+            mission_result(done.mission.as_ref())?;
         }
         Cmd::Run {
             hal,
+            mission,
             balance,
             identify,
             track,
@@ -382,68 +426,60 @@ fn main() -> Result<()> {
                 Some(path) => Params::load(path)?,
                 None => Params::default(),
             };
-            let scenario = if pipeline {
-                Scenario::Pipeline
-            } else {
-                scenario_of(balance, identify, track).unwrap_or(Scenario::Idle)
+            let mission = match mission {
+                Some(path) => MissionChoice::File(path),
+                None if pipeline => MissionChoice::Shortcut(Shortcut::Paper),
+                None => shortcut_of(balance, identify, track)
+                    .map_or(MissionChoice::Idle, MissionChoice::Shortcut),
             };
-            let mut core = Core::new(params);
-            let known = scenario.install_models(&mut core, None)?;
-            if scenario.track().is_some()
-                && save_model.is_none()
-                && scenario.identifies(known).iter().any(|&p| p)
-            {
+            if mission != MissionChoice::Idle && save_model.is_none() {
                 tracing::info!(
-                    "the identified model is not kept: --save-model FILE keeps it for the next run"
+                    "an identified model is not kept: --save-model FILE keeps it for the next run"
                 );
             }
-            let timeout =
-                Duration::from_secs_f64(core.params().get(autopilot::P::FS_HAL_TO_MS) / 1000.0);
-            let mut board = MavlinkBoard::open(&address, timeout.max(Duration::from_millis(20)))
-                .with_context(|| format!("cannot open the board at {address}"))?;
-            // A robot keeps balancing (or holding, after a path) until Ctrl-C.
-            let duration = duration.unwrap_or(f64::INFINITY);
-            let config = RunConfig {
-                duration,
-                speed: Speed::Max,
-                schedule: scenario.schedule(core.params(), known),
-                stop_on_fall: false,
-                settle: 2.0,
-                give_up_after: None,
-                identify: IdentifyConfig {
-                    truth: None,
-                    then: Some(Mode::Lqr),
-                    experiment_path: experiment,
-                    // The board keeps its own clock: nothing waits for the identification.
-                    wait: false,
-                },
-                export_qps: None,
-                interrupt: Some(on_ctrl_c()?),
-            };
             eprintln!(
                 "ballbot: {} on the board at {address} (Ctrl-C ends the run)",
-                scenario.name()
+                mission.name()
             );
-            let mut hub = autopilot::hub::Hub::default();
-            let stations = autopilot::gcs::GroundStations::start(&gcs, &mut hub, core.params())
-                .context("cannot open the ground-station endpoints")?;
-            let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
-            let links = stations.finish();
-            let summary = summary?;
-            print_links(&links);
-            let mut report_data =
-                Report::of_run(&summary, &core, 0, scenario.name(), &address.to_string());
-            report_data.gcs = links;
-            write_report(&report_data, report.as_ref())?;
-            let stats = board.stats();
+            let done = autopilot::robot::run_robot(autopilot::robot::RobotOptions {
+                address,
+                mission,
+                params,
+                duration,
+                experiment,
+                interrupt: Some(on_ctrl_c()?),
+                gcs,
+            })?;
+            print_links(&done.links);
+            write_report(&done.report, report.as_ref())?;
             println!(
                 "  link: {} frames, {} bad frames, {} bytes skipped",
-                stats.frames,
-                stats.bad_frames(),
-                stats.skipped_bytes
+                done.link.frames,
+                done.link.bad_frames(),
+                done.link.skipped_bytes
             );
             if let Some(path) = &save_model {
-                save_model_file(path, core.params(), &summary.identifications)?;
+                save_model_file(path, &done.params, &done.summary.identifications)?;
+            }
+            mission_result(done.mission.as_ref())?;
+        }
+        Cmd::Check { mission } => {
+            let limits = autopilot::mission::limits(&Params::default());
+            match missions::Mission::load(&mission, limits) {
+                Err(missions::MissionError::Check { name, .. }) => {
+                    // Every problem, not only the first.
+                    let text = std::fs::read_to_string(&mission)?;
+                    let problems = missions::Mission::problems_of(&name, &text, limits);
+                    for p in &problems {
+                        eprintln!("{name}:{}:{}: {}", p.line, p.column, p.message);
+                    }
+                    std::process::exit(1);
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    std::process::exit(1);
+                }
+                Ok(m) => println!("{}: ok", m.name()),
             }
         }
         Cmd::Identify {

@@ -149,6 +149,12 @@ declare_params! {
     // Missions and gotos from a ground station.
     MIS_SPEED = "MIS_SPEED", "m/s", [0.01, 2.0], 0.1, "Speed of mission legs and gotos (until a DO_CHANGE_SPEED).";
     MIS_ACC_RAD = "MIS_ACC_RAD", "m", [0.005, 5.0], 0.05, "A waypoint counts as reached within this distance (NAV_WAYPOINT param2 overrides it).";
+    MIS_OPS = "MIS_OPS", "ops", [1000.0, 1.0e9], 1.0e6, "Mission scripts: operations between two vehicle calls that wait (vehicle time stands still meanwhile).";
+    MIS_CALL_DEPTH = "MIS_CALL_DEPTH", "calls", [4.0, 256.0], 32.0, "Mission scripts: nested function calls.";
+    MIS_EXPR_DEPTH = "MIS_EXPR_DEPTH", "levels", [8.0, 512.0], 64.0, "Mission scripts: nested expressions.";
+    MIS_STR_LEN = "MIS_STR_LEN", "chars", [64.0, 1.0e6], 4096.0, "Mission scripts: characters in a string.";
+    MIS_ARRAY_LEN = "MIS_ARRAY_LEN", "items", [16.0, 1.0e6], 10000.0, "Mission scripts: items in an array.";
+    MIS_MAP_LEN = "MIS_MAP_LEN", "entries", [16.0, 1.0e6], 1000.0, "Mission scripts: entries in a map.";
 }
 
 impl P {

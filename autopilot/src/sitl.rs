@@ -7,18 +7,73 @@ use hal::{Plant, PlantParams, SimBoard};
 
 use crate::gcs::{GcsOptions, GroundStations, LinkReport};
 use crate::hub::Hub;
+use crate::mission::progress::Progress;
+use crate::mission::shortcuts::Shortcut;
+use crate::mission::{MissionReport, MissionRun};
 use crate::model::PlanarModel;
+pub use crate::mpc::track_spec::TrackSpec;
 use crate::report::{Report, TruthPlane};
-use crate::runtime::{IdentifyConfig, RunConfig, Speed, run};
-use crate::scenario::identify_schedule;
-pub use crate::scenario::{ARM_AT, HOLD_AFTER, IDENTIFY_AT, PIPELINE_STEP, Scenario, TrackSpec};
-use crate::{Core, Mode, P, Params};
+use crate::runtime::{
+    IdentifyConfig, ModelsError, RunConfig, Scheduled, Speed, install_known_models,
+    run_with_mission,
+};
+use crate::{Command, Core, Mode, P, Params};
+
+/// When the test harness's identification runs arm, s of vehicle time.
+pub const ARM_AT: f64 = 0.2;
+/// When they switch to IDENTIFY, s.
+pub const IDENTIFY_AT: f64 = 2.0;
+
+/// What sequences a run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MissionChoice {
+    /// Nothing: stay disarmed and wait for commands.
+    Idle,
+    /// A mission file.
+    File(PathBuf),
+    /// A built-in mission (the shortcut flags, the paper's pipeline).
+    Shortcut(Shortcut),
+}
+
+impl MissionChoice {
+    /// Loads the mission and its `args` (`None` for idle).
+    ///
+    /// # Errors
+    /// [`missions::MissionError`] (a file that cannot be read, a syntax or check error).
+    pub fn load(
+        &self,
+        params: &Params,
+    ) -> Result<Option<(missions::Mission, missions::Map)>, missions::MissionError> {
+        let limits = crate::mission::limits(params);
+        Ok(match self {
+            MissionChoice::Idle => None,
+            MissionChoice::File(path) => {
+                Some((missions::Mission::load(path, limits)?, missions::Map::new()))
+            }
+            MissionChoice::Shortcut(s) => Some(s.mission(limits)?),
+        })
+    }
+
+    /// Its name in the report.
+    pub fn name(&self) -> String {
+        match self {
+            MissionChoice::Idle => "idle".to_string(),
+            MissionChoice::File(path) => path.display().to_string(),
+            MissionChoice::Shortcut(s) => s.name().to_string(),
+        }
+    }
+
+    /// Whether the models it starts with must cover both planes (`--balance lqr`).
+    pub fn needs_both_models(&self) -> bool {
+        *self == MissionChoice::Shortcut(Shortcut::Balance { lqr: true })
+    }
+}
 
 /// Options of a SITL run.
 #[derive(Debug, Clone)]
 pub struct SitlOptions {
-    /// What to do.
-    pub scenario: Scenario,
+    /// What sequences the run.
+    pub mission: MissionChoice,
     /// Seed of the sensor noise.
     pub seed: u64,
     /// Pacing.
@@ -44,7 +99,7 @@ pub struct SitlOptions {
 impl Default for SitlOptions {
     fn default() -> Self {
         Self {
-            scenario: Scenario::Pipeline,
+            mission: MissionChoice::Shortcut(Shortcut::Paper),
             seed: 1,
             speed: Speed::Max,
             duration: None,
@@ -68,9 +123,12 @@ pub enum SitlError {
     /// The parameter file.
     #[error(transparent)]
     Params(#[from] crate::ParamError),
-    /// The models of the scenario.
+    /// The models the run starts with.
     #[error(transparent)]
-    Models(#[from] crate::scenario::ModelsError),
+    Models(#[from] ModelsError),
+    /// The mission.
+    #[error(transparent)]
+    Mission(#[from] missions::MissionError),
     /// The board.
     #[error(transparent)]
     Board(#[from] hal::BoardError),
@@ -86,8 +144,21 @@ pub fn record_identify_config(
     experiment: PathBuf,
     params: &Params,
 ) -> RunConfig {
-    let mut schedule = Vec::new();
-    identify_schedule(&mut schedule, planes);
+    let code = f64::from(u8::from(planes[0]) + 2 * u8::from(planes[1]));
+    let schedule = vec![
+        Scheduled {
+            t: ARM_AT,
+            command: Command::SetParam(P::ID_PLANES, code),
+        },
+        Scheduled {
+            t: ARM_AT,
+            command: Command::Arm,
+        },
+        Scheduled {
+            t: IDENTIFY_AT,
+            command: Command::SetMode(Mode::Identify),
+        },
+    ];
     RunConfig {
         duration: IDENTIFY_AT
             + params.get(P::ID_LEAD_S)
@@ -120,6 +191,8 @@ pub struct SitlRun {
     pub params: Params,
     /// What each ground-station link counted.
     pub links: Vec<LinkReport>,
+    /// What the mission did, when one ran.
+    pub mission: Option<MissionReport>,
 }
 
 /// Runs a SITL scenario and returns its report.
@@ -152,16 +225,18 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
     let plant = Plant::new(plant_params, options.seed);
     let truth = plant.linearize();
     let mut core = Core::new(params);
-    let known = options
-        .scenario
-        .install_models(&mut core, Some(PlanarModel::from_ab(&truth.a, &truth.b)))?;
-    let duration = options
-        .duration
-        .unwrap_or(options.scenario.default_duration(core.params(), known));
+    install_known_models(
+        &mut core,
+        options.mission.needs_both_models(),
+        Some(PlanarModel::from_ab(&truth.a, &truth.b)),
+    )?;
+    // A syntax or check error stops the run before anything is armed.
+    let mission = options.mission.load(core.params())?;
     let config = RunConfig {
-        duration,
+        // A mission ends the run; idle waits for commands until Ctrl-C.
+        duration: options.duration.unwrap_or(f64::INFINITY),
         speed: options.speed,
-        schedule: options.scenario.schedule(core.params(), known),
+        schedule: Vec::new(),
         stop_on_fall: true,
         settle: 2.0,
         give_up_after: None,
@@ -177,7 +252,33 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
     let mut board = SimBoard::new(plant);
     let mut hub = Hub::default();
     let stations = GroundStations::start(&options.gcs, &mut hub, core.params())?;
-    let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
+    // SITL is in lockstep with its mission: vehicle time stands still while the script runs.
+    let (mission_run, mut port) = match mission {
+        Some((mission, args)) => {
+            let (run, port) = MissionRun::start(mission, args, true);
+            (Some(run), Some(port))
+        }
+        None => (None, None),
+    };
+    let progress = match (&mission_run, options.speed) {
+        (Some(run), Speed::Factor(f)) if f <= 10.0 => {
+            Some(Progress::start(hub.connect(64), run.journal().clone()))
+        }
+        _ => None,
+    };
+    let summary = run_with_mission(
+        &mut board,
+        &mut core,
+        &config,
+        Some(&hub),
+        port.as_mut(),
+        |_, _| {},
+    );
+    drop(port);
+    let mission_report = mission_run.map(MissionRun::finish);
+    if let Some(progress) = progress {
+        progress.finish();
+    }
     let links = stations.finish();
     let summary = summary?;
     let plant_name = options
@@ -188,9 +289,10 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         &summary,
         &core,
         options.seed,
-        options.scenario.name(),
+        &options.mission.name(),
         &plant_name,
     );
+    report.mission_run = mission_report.as_ref().map(Into::into);
     let truth_plane = TruthPlane {
         A: truth.a,
         B: truth.b,
@@ -206,5 +308,6 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         identifications: summary.identifications,
         params: core.params().clone(),
         links,
+        mission: mission_report,
     })
 }

@@ -393,9 +393,9 @@ fn excitation(spec: &Dynamic) -> Result<Excitation, String> {
     })
 }
 
-fn follow(s: &Shared, ctx: &NativeCallContext, function: &str, path: PathSpec) -> Res<()> {
-    let call = format!("{function}({path:?})");
-    s.call(ctx, function, &call, Kind::Waits { changes: true }, |v| {
+fn follow(s: &Shared, ctx: &NativeCallContext, call: &str, path: PathSpec) -> Res<()> {
+    let function = call.split('(').next().unwrap_or(call);
+    s.call(ctx, function, call, Kind::Waits { changes: true }, |v| {
         v.follow(&path)
     })
 }
@@ -508,7 +508,8 @@ fn register_paths(engine: &mut Engine, shared: &Arc<Shared>) {
                 positive(f, "radius", o.required("radius").map_err(bad)?, 50.0).map_err(bad)?;
             let period =
                 positive(f, "period", o.required("period").map_err(bad)?, 3600.0).map_err(bad)?;
-            follow(&s, &ctx, f, PathSpec::Circle { radius, period })
+            let call = format!("circle({spec})");
+            follow(&s, &ctx, &call, PathSpec::Circle { radius, period })
         },
     );
     let s = shared.clone();
@@ -520,7 +521,8 @@ fn register_paths(engine: &mut Engine, shared: &Arc<Shared>) {
             let size = positive(f, "size", o.required("size").map_err(bad)?, 50.0).map_err(bad)?;
             let period =
                 positive(f, "period", o.required("period").map_err(bad)?, 3600.0).map_err(bad)?;
-            follow(&s, &ctx, f, PathSpec::FigureEight { size, period })
+            let call = format!("figure_eight({spec})");
+            follow(&s, &ctx, &call, PathSpec::FigureEight { size, period })
         },
     );
     let s = shared.clone();
@@ -528,7 +530,8 @@ fn register_paths(engine: &mut Engine, shared: &Arc<Shared>) {
         "track",
         move |ctx: NativeCallContext, spec: Dynamic| -> Res<()> {
             let spec = text("track", "spec", &spec).map_err(bad)?;
-            follow(&s, &ctx, "track", PathSpec::Track(spec))
+            let call = format!("track(\"{spec}\")");
+            follow(&s, &ctx, &call, PathSpec::Track(spec))
         },
     );
 }

@@ -118,6 +118,44 @@ impl Mission {
         folder: Option<&Path>,
         limits: Limits,
     ) -> Result<Self, MissionError> {
+        let mission = Self::compile(name, source, folder, limits)?;
+        if let Some(problem) = mission.problems().into_iter().next() {
+            return Err(MissionError::Check {
+                name: name.to_string(),
+                problem,
+            });
+        }
+        Ok(mission)
+    }
+
+    /// Every problem of a mission's text: its syntax error, or each call the check refuses.
+    pub fn problems_of(name: &str, source: &str, limits: Limits) -> Vec<Problem> {
+        match Self::compile(name, source, None, limits) {
+            Ok(mission) => mission.problems(),
+            Err(MissionError::Syntax {
+                line,
+                column,
+                message,
+                ..
+            }) => vec![Problem {
+                line,
+                column,
+                message,
+            }],
+            Err(e) => vec![Problem {
+                line: 0,
+                column: 0,
+                message: e.to_string(),
+            }],
+        }
+    }
+
+    fn compile(
+        name: &str,
+        source: &str,
+        folder: Option<&Path>,
+        limits: Limits,
+    ) -> Result<Self, MissionError> {
         let engine = engine(&limits, folder, Arc::new(Budget::default()));
         let mut ast = engine.compile(source).map_err(|e| {
             let position = e.position();
@@ -129,19 +167,12 @@ impl Mission {
             }
         })?;
         ast.set_source(name);
-        let mission = Self {
+        Ok(Self {
             name: name.to_string(),
             folder: folder.map(Path::to_path_buf),
             limits,
             ast,
-        };
-        if let Some(problem) = mission.problems().into_iter().next() {
-            return Err(MissionError::Check {
-                name: name.to_string(),
-                problem,
-            });
-        }
-        Ok(mission)
+        })
     }
 
     /// Its name (the file, or the built-in mission's name).

@@ -1,16 +1,19 @@
 //! TRACK: the dual-mode MPC on the LQR loop, against the simulated plant, with the model the
 //! pipeline identified (the track scenarios identify first) or the plant's own linearization.
 
+use autopilot::mission::shortcuts::Shortcut;
 use autopilot::mpc::metrics::TrackingReport;
 use autopilot::mpc::reference::Reference;
 use autopilot::runtime::{RunConfig, Scheduled, run};
-use autopilot::sitl::{Scenario, SitlOptions, TrackSpec, run_sitl};
+use autopilot::sitl::{MissionChoice, SitlOptions, TrackSpec, run_sitl};
 use autopilot::{Command, Mode};
 use hal::{Board, MotorCommand, Plane, SensorFrame, SimBoard};
 
-fn track(spec: TrackSpec, seed: u64) -> (TrackingReport, autopilot::report::Report) {
+/// `ballbot sitl --track SPEC --seed SEED`: the track mission.
+fn track(spec: &str, seed: u64) -> (TrackingReport, autopilot::report::Report) {
+    let parsed: TrackSpec = spec.parse().unwrap();
     let options = SitlOptions {
-        scenario: Scenario::Track(spec),
+        mission: MissionChoice::Shortcut(Shortcut::Track(parsed, spec.to_string())),
         seed,
         ..SitlOptions::default()
     };
@@ -28,7 +31,7 @@ fn track(spec: TrackSpec, seed: u64) -> (TrackingReport, autopilot::report::Repo
 
 #[test]
 fn a_20_cm_smooth_step_settles_within_1_cm_in_5_s() {
-    let (t, report) = track(TrackSpec::SmoothStep(Plane::Y, 0.2, 3.0), 1);
+    let (t, report) = track("smooth-step:y:0.2", 1);
     let settle = t.settle_s.expect("settled");
     assert!(settle <= 5.0, "settled after {settle} s");
     assert!(
@@ -48,15 +51,14 @@ fn a_20_cm_smooth_step_settles_within_1_cm_in_5_s() {
 
 #[test]
 fn holding_position_for_60_s_drifts_under_1_cm_rms() {
-    let (t, _) = track(TrackSpec::Hold, 2);
+    let (t, _) = track("hold", 2);
     assert!(t.rms_error_m < 0.01, "rms {}", t.rms_error_m);
 }
 
 #[test]
 fn an_irregular_waypoint_path_is_followed_and_held_at_its_end() {
     // A zigzag with a diagonal leg and a leg back: both planes move at once on the diagonals.
-    let spec: TrackSpec = "waypoints:0.1:1:0.5,0:0.8,0.4:0.2,0.6".parse().unwrap();
-    let (t, _) = track(spec, 4);
+    let (t, _) = track("waypoints:0.1:1:0.5,0:0.8,0.4:0.2,0.6", 4);
     assert_eq!(t.kind, "waypoints");
     assert!((t.distance_m - (0.5 + 0.5 + 0.6f64.hypot(0.2))).abs() < 1e-9);
     assert!(t.rms_error_m < 0.03, "rms cross-track {}", t.rms_error_m);
@@ -68,7 +70,7 @@ fn an_irregular_waypoint_path_is_followed_and_held_at_its_end() {
 
 #[test]
 fn a_1_m_square_at_10_cm_s_keeps_the_cross_track_error_under_3_cm_rms() {
-    let (t, _) = track("square:1.0:0.1".parse().unwrap(), 3);
+    let (t, _) = track("square:1.0:0.1", 3);
     assert!(t.rms_error_m < 0.03, "rms cross-track {}", t.rms_error_m);
 }
 

@@ -22,6 +22,7 @@ pub mod active_set;
 pub mod metrics;
 pub mod reference;
 pub mod soft_dual;
+pub mod track_spec;
 pub mod tracking;
 pub mod warm_start;
 pub mod waypoints;

@@ -112,6 +112,17 @@ impl WaypointPath {
         self
     }
 
+    /// The same path shifted so that it leaves `from` (every waypoint moves with it).
+    pub fn moved_to(mut self, from: [f64; 2]) -> Self {
+        let shift = [from[0] - self.from[0], from[1] - self.from[1]];
+        for p in &mut self.points[..self.len] {
+            p[0] += shift[0];
+            p[1] += shift[1];
+        }
+        self.from = from;
+        self
+    }
+
     /// The start point.
     pub fn from(&self) -> [f64; 2] {
         self.from

@@ -10,9 +10,11 @@ use crate::mpc::metrics::TrackingReport;
 use crate::runtime::RunSummary;
 
 mod identification;
+mod mission;
 mod mpc;
 
 pub use identification::{IdentificationEntry, IdentificationFailure, identification_entries};
+pub use mission::{MissionOutcome, StepReport};
 pub use mpc::MpcReport;
 
 fn fmt_num(x: f64) -> String {
@@ -180,6 +182,8 @@ pub struct Report {
     pub gcs: Vec<crate::gcs::LinkReport>,
     /// Path of the flight log (none yet in this build).
     pub log: Option<String>,
+    /// How the mission went (its file, end and steps), when one ran.
+    pub mission_run: Option<MissionOutcome>,
 }
 
 impl Report {
@@ -257,6 +261,7 @@ impl Report {
             hub_dropped: summary.hub_dropped,
             gcs: Vec::new(),
             log: None,
+            mission_run: None,
         }
     }
 
@@ -367,10 +372,24 @@ impl Report {
                 r.t, r.command, r.reason
             ));
         }
+        if let Some(m) = &self.mission_run {
+            out.push_str(&m.text());
+        }
         out.push_str(&format!(
             "  motor command hash {}\n",
             self.motor_command_hash
         ));
+        out
+    }
+
+    /// The report as Markdown: the summary, then the mission's steps as a table.
+    pub fn markdown(&self) -> String {
+        let mut out = format!("# ballbot run: {}\n\n```\n", self.mission);
+        out.push_str(&self.summary_text());
+        out.push_str("```\n\n");
+        if let Some(m) = &self.mission_run {
+            out.push_str(&m.markdown());
+        }
         out
     }
 }

@@ -174,6 +174,7 @@ const KEYS: &[&str] = &[
     "log",
     "lqr",
     "mission",
+    "mission_run",
     "motor_command_hash",
     "mpc",
     "mpc.clarabel",

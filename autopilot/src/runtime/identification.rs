@@ -69,6 +69,8 @@ impl Results {
 pub struct Identifier {
     recording: Option<Experiment>,
     worker: Option<JoinHandle<Vec<IdentifyOutcome>>>,
+    /// The worker runs for a mission, which takes its result.
+    for_mission: bool,
 }
 
 impl Identifier {
@@ -104,6 +106,32 @@ impl Identifier {
         {
             tracing::error!(error = %e, "cannot save the experiment");
         }
+        self.spawn(Arc::new(experiment), params, config);
+        self.for_mission = false;
+    }
+
+    /// The finished recording, for a mission that identifies it itself.
+    pub fn take_recording(&mut self) -> Option<Experiment> {
+        self.recording.take()
+    }
+
+    /// Starts identifying a mission's recording; the mission takes the result.
+    pub fn start_for_mission(
+        &mut self,
+        experiment: Arc<Experiment>,
+        params: &Params,
+        config: &IdentifyConfig,
+    ) {
+        self.spawn(experiment, params, config);
+        self.for_mission = true;
+    }
+
+    /// Whether the running worker (if any) is a mission's.
+    pub fn for_mission(&self) -> bool {
+        self.worker.is_some() && self.for_mission
+    }
+
+    fn spawn(&mut self, experiment: Arc<Experiment>, params: &Params, config: &IdentifyConfig) {
         let params = params.clone();
         let truth = config.truth;
         self.worker = Some(std::thread::spawn(move || {
@@ -218,6 +246,7 @@ mod tests {
         let mut identifier = Identifier {
             recording: None,
             worker: Some(std::thread::spawn(|| panic!("singular matrix"))),
+            for_mission: false,
         };
         match identifier.finished(true) {
             Some(WorkerResult::Panicked(message)) => {

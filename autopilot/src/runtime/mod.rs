@@ -4,6 +4,7 @@
 //! worker, and the run's statistics. Each concern is a module of its own; [`run`] composes them.
 
 mod identification;
+pub mod mission;
 mod models;
 mod pacing;
 mod schedule;
@@ -20,7 +21,7 @@ use crate::stats::{Magnitude, TickTimes};
 use crate::{Core, TickOutput};
 
 pub use identification::{IdentifyOutcome, WorkerResult};
-pub use models::{design_plane, install_model, redesign};
+pub use models::{ModelsError, design_plane, install_known_models, install_model, redesign};
 pub use pacing::{Pacer, Speed};
 pub use schedule::{Schedule, Scheduled};
 pub use statistics::{FailsafeRecord, MpcCounts, RunStats};
@@ -115,6 +116,10 @@ struct Inbox {
     outcomes: Vec<Outcome>,
     /// Commands the run itself queued for the next tick (the mode after an identification).
     queued: Vec<Command>,
+    /// Where the mission's commands are in `commands`, and where the hub's clients' start.
+    mission: std::ops::Range<usize>,
+    /// The hub's clients' commands and outcomes of this tick (for the mission's takeover check).
+    others: Vec<(Command, Outcome)>,
 }
 
 impl Inbox {
@@ -125,15 +130,21 @@ impl Inbox {
             replies: Vec::with_capacity(n),
             outcomes: Vec::with_capacity(n),
             queued: Vec::with_capacity(8),
+            mission: 0..0,
+            others: Vec::with_capacity(n),
         }
     }
 
-    /// Gathers what is due: the run's own commands, the schedule's, then the hub's clients'.
-    fn gather(&mut self, t: f64, schedule: &mut Schedule, hub: Option<&Hub>) {
+    /// Gathers what is due: the run's own commands, the schedule's, the mission's, then the
+    /// hub's clients'.
+    fn gather(&mut self, t: f64, schedule: &mut Schedule, mission: &[Command], hub: Option<&Hub>) {
         self.commands.clear();
         self.replies.clear();
         self.commands.append(&mut self.queued);
         schedule.due(t, &mut self.commands);
+        let from = self.commands.len();
+        self.commands.extend_from_slice(mission);
+        self.mission = from..self.commands.len();
         self.replies.resize(self.commands.len(), None);
         if let Some(hub) = hub {
             let now = Instant::now();
@@ -152,6 +163,18 @@ impl Inbox {
         self.outcomes.clear();
         self.outcomes
             .resize(self.commands.len(), Outcome::NotNow("not carried out"));
+    }
+
+    /// The hub's clients' commands of this tick with their outcomes.
+    fn collect_others(&mut self) {
+        self.others.clear();
+        let from = self.mission.end;
+        self.others.extend(
+            self.commands[from..]
+                .iter()
+                .copied()
+                .zip(self.outcomes[from..].iter().copied()),
+        );
     }
 
     /// Answers every client that asked (never blocks: a reply channel has room for one).
@@ -278,6 +301,22 @@ pub fn run(
     core: &mut Core,
     config: &RunConfig,
     hub: Option<&Hub>,
+    observe: impl FnMut(&TickOutput, &dyn Board),
+) -> Result<RunSummary, BoardError> {
+    run_with_mission(board, core, config, hub, None, observe)
+}
+
+/// [`run`], with a mission sequencing it: its calls are taken at the ticks (see
+/// [`mission::MissionPort`]) and the run ends with it.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_with_mission(
+    board: &mut dyn Board,
+    core: &mut Core,
+    config: &RunConfig,
+    hub: Option<&Hub>,
+    mut mission: Option<&mut mission::MissionPort>,
     mut observe: impl FnMut(&TickOutput, &dyn Board),
 ) -> Result<RunSummary, BoardError> {
     let pacer = Pacer::new(config.speed);
@@ -332,7 +371,8 @@ pub fn run(
         let t = vehicle_time(&frame, start);
         sim_seconds = t;
         was_interrupted = interrupted(config);
-        if t > config.duration + 1e-9 || was_interrupted {
+        let mission_over = mission.as_ref().is_some_and(|m| m.run_over(t));
+        if t > config.duration + 1e-9 || was_interrupted || mission_over {
             // The end of a run answers its last frame with a disarm: motors off now, not when
             // the board's own motor timeout notices the silence.
             final_mode = core.mode();
@@ -347,13 +387,26 @@ pub fn run(
             refuse_requests(hub, "the run has ended");
             break;
         }
-        inbox.gather(t, &mut schedule, hub);
+        let mission_commands: &[Command] = match mission.as_deref_mut() {
+            Some(port) => {
+                let mut env = mission::Env {
+                    identifier: &mut identifier,
+                    results: &mut results,
+                    hub,
+                    identify: &config.identify,
+                };
+                port.before_tick(t, frame.time_us, core, &mut env, &mut inbox.queued)
+            }
+            None => &[],
+        };
+        inbox.gather(t, &mut schedule, &mission_commands, hub);
         let began = Instant::now();
         let out = core.tick_with(&frame, &inbox.commands, &mut inbox.outcomes);
         let tick_us = began.elapsed().as_secs_f64() * 1e6;
         // The command goes out first; the bookkeeping below waits, the motors do not.
         board.write_command(&out.motor)?;
         stats.sent(&out.motor);
+        inbox.collect_others();
         inbox.answer();
         stats.tick(t, tick_us, core, &out, board);
         identifier.record(core, &out);
@@ -362,7 +415,9 @@ pub fn run(
             stats.event(t, event, config.duration - t, tick_period);
             match event {
                 Event::RedesignNeeded => redesign_needed = true,
-                Event::IdentifyDone => identifier.start(core.params(), &config.identify),
+                Event::IdentifyDone if !mission.as_ref().is_some_and(|m| m.awaits_recording()) => {
+                    identifier.start(core.params(), &config.identify)
+                }
                 _ => {}
             }
         }
@@ -375,7 +430,19 @@ pub fn run(
         }
         let link = board_link(board, stats.frame_timeouts);
         publish_tick(hub, &frame, &out, tick_us, tick_period, link);
-        if let Some(result) = identifier.finished(config.identify.wait) {
+        if let Some(port) = mission.as_deref_mut() {
+            let mut env = mission::Env {
+                identifier: &mut identifier,
+                results: &mut results,
+                hub,
+                identify: &config.identify,
+            };
+            let outcomes = &inbox.outcomes[inbox.mission.clone()];
+            port.after_tick(t, &out, core, outcomes, &inbox.others, &mut env);
+        }
+        if !identifier.for_mission()
+            && let Some(result) = identifier.finished(config.identify.wait)
+        {
             if let WorkerResult::Done(outcomes) = &result
                 && identification::adopt(core, outcomes)
                 && let Some(mode) = config.identify.then
@@ -392,6 +459,9 @@ pub fn run(
             break;
         }
         pacer.wait_for(t);
+    }
+    if let Some(port) = mission.as_deref_mut() {
+        port.finish(sim_seconds, core, "the run has ended");
     }
     // The run ended before the identification did (a board faster than real time): its
     // result still belongs in the report (and `--save-model`), though nothing flew it.

@@ -56,3 +56,46 @@ pub fn install_model(
     }
     Ok(())
 }
+
+/// Why the models a run starts with could not be installed.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelsError {
+    /// `--balance lqr` without a model of both planes.
+    #[error(
+        "--balance lqr needs a model: set MDL_USE = 1 and the MDL_X_P*/MDL_Y_P* parameters \
+         (`--identify y --save-model FILE` writes them)"
+    )]
+    NoModel,
+    /// The LQR design.
+    #[error("cannot design the LQR: {0}")]
+    Lqr(#[from] crate::lqr::LqrError),
+}
+
+/// Installs the model of every plane the parameters hold (`MDL_USE = 1`), so a mission need
+/// not identify it again; the planes that have one. With `both`, a model of both planes is
+/// needed: from the parameters, else from `fallback` (SITL: the plant's own linearization).
+///
+/// # Errors
+/// [`ModelsError`].
+pub fn install_known_models(
+    core: &mut Core,
+    both: bool,
+    fallback: Option<PlanarModel>,
+) -> Result<[bool; 2], ModelsError> {
+    let from_params = Plane::BOTH.map(|p| crate::design::params_model(core.params(), p));
+    if both {
+        let (models, source) = match (from_params, fallback) {
+            ([Some(x), Some(y)], _) => ([x, y], ModelSource::Params),
+            (_, Some(m)) => ([m, m], ModelSource::Truth),
+            _ => return Err(ModelsError::NoModel),
+        };
+        install_model(core, models, source)?;
+        return Ok([true; 2]);
+    }
+    for plane in Plane::BOTH {
+        if let Some(model) = &from_params[plane.index()] {
+            design_plane(core, plane, model, ModelSource::Params)?;
+        }
+    }
+    Ok(from_params.map(|m| m.is_some()))
+}

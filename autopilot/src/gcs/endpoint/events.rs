@@ -173,6 +173,9 @@ impl Endpoint {
                 Sample::Event(RunEvent::IdentificationFailed(why)) => {
                     self.text(MavSeverity::MAV_SEVERITY_ERROR, &why)
                 }
+                Sample::Event(RunEvent::MissionLog(text)) => {
+                    self.text(MavSeverity::MAV_SEVERITY_INFO, &text)
+                }
                 Sample::Event(RunEvent::Ended(_)) => return true,
             }
         }

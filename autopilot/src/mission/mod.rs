@@ -1,0 +1,100 @@
+//! Missions in a run: a mission thread runs the rhai script against a [`LinkedVehicle`]
+//! whose calls the run loop's [`MissionPort`] answers in vehicle time. The shortcut flags
+//! (`--balance`, `--identify`, `--track`, and the paper's pipeline) are built-in missions.
+
+pub mod progress;
+pub mod protocol;
+pub mod shortcuts;
+pub mod vehicle;
+
+use std::thread::JoinHandle;
+
+use missions::{Journal, Limits, Map, Mission, MissionEnd, Step};
+
+use crate::runtime::mission::MissionPort;
+use crate::{P, Params};
+
+pub use vehicle::LinkedVehicle;
+
+/// The sandbox's limits from the `MIS_*` parameters.
+pub fn limits(params: &Params) -> Limits {
+    Limits {
+        operations: params.get(P::MIS_OPS) as u64,
+        call_depth: params.get(P::MIS_CALL_DEPTH) as usize,
+        expr_depth: params.get(P::MIS_EXPR_DEPTH) as usize,
+        string_len: params.get(P::MIS_STR_LEN) as usize,
+        array_len: params.get(P::MIS_ARRAY_LEN) as usize,
+        map_len: params.get(P::MIS_MAP_LEN) as usize,
+    }
+}
+
+/// What a mission did, for the report.
+#[derive(Debug, Clone)]
+pub struct MissionReport {
+    /// The mission file (or the built-in mission's name).
+    pub name: String,
+    /// How it ended.
+    pub end: MissionEnd,
+    /// Each call that changed the vehicle.
+    pub steps: Vec<Step>,
+}
+
+/// A mission's thread.
+#[derive(Debug)]
+pub struct MissionRun {
+    name: String,
+    journal: Journal,
+    thread: JoinHandle<MissionEnd>,
+}
+
+impl MissionRun {
+    /// Starts `mission` with `args`; the port goes to the run loop (`lockstep` in SITL).
+    pub fn start(mission: Mission, args: Map, lockstep: bool) -> (MissionRun, MissionPort) {
+        let (calls_tx, calls_rx) = crossbeam_channel::bounded(1);
+        let (answers_tx, answers_rx) = crossbeam_channel::bounded(1);
+        let port = MissionPort::new(calls_rx, answers_tx, lockstep);
+        let journal = Journal::default();
+        let name = mission.name().to_string();
+        let thread_journal = journal.clone();
+        let thread = std::thread::Builder::new()
+            .name("mission".to_string())
+            .spawn(move || {
+                let vehicle = LinkedVehicle::new(calls_tx.clone(), answers_rx);
+                let end = mission.run(Box::new(vehicle), args, &thread_journal);
+                let _ = calls_tx.send(protocol::Call::Ended(end.clone()));
+                end
+            })
+            .expect("cannot start the mission thread");
+        (
+            MissionRun {
+                name,
+                journal,
+                thread,
+            },
+            port,
+        )
+    }
+
+    /// The journal, as the mission goes.
+    pub fn journal(&self) -> &Journal {
+        &self.journal
+    }
+
+    /// Waits for the script's end (the run has ended: its port is dropped, so a waiting call
+    /// returns aborted) and reports.
+    pub fn finish(self) -> MissionReport {
+        let end = match self.thread.join() {
+            Ok(end) => end,
+            Err(_) => MissionEnd::Failed {
+                message: "the mission thread panicked".to_string(),
+                line: 0,
+                column: 0,
+            },
+        };
+        MissionReport {
+            name: self.name,
+            end,
+            steps: self.journal.steps(),
+        }
+    }
+}

@@ -1,0 +1,658 @@
+//! The run loop's end of a mission: it takes the mission's calls at a tick, carries them out
+//! (commands through the core with everyone else's, waits in vehicle time, identification on
+//! the worker), answers each, and aborts the mission when the ground station or a failsafe
+//! takes over.
+//!
+//! In lockstep (SITL) the loop waits for the mission's next call whenever the mission is
+//! running, so script code runs while vehicle time stands still. On the robot the loop never
+//! waits: a call is taken at the first tick after it came.
+//!
+//! Timing: a wait resumes the mission before the commands of the tick whose time has come are
+//! gathered, so the commands the mission sends next go out in that same tick (a `wait(1.8)`
+//! after an `arm()` at 0.2 s switches at 2.0 s). A command's answer comes after the tick that
+//! carried it, and the mission's next commands go out in the tick after.
+
+use std::sync::Arc;
+
+use crossbeam_channel::{Receiver, Sender};
+use hal::Plane;
+use missions::{Excitation, MissionEnd, PathSpec, PlaneState, VehicleState};
+
+use crate::design::ModelSource;
+use crate::hub::{Hub, RunEvent, Sample};
+use crate::mission::protocol::{Answer, Call, Reply};
+use crate::mode::{Command, Event, Mode, Outcome};
+use crate::model::PlanarModel;
+use crate::mpc::reference::Reference;
+use crate::mpc::track_spec::TrackSpec;
+use crate::mpc::waypoints::WaypointPath;
+use crate::runtime::IdentifyOutcome;
+use crate::{Core, P, Telemetry, TickOutput};
+
+use super::IdentifyConfig;
+use super::identification::{Identifier, Results, WorkerResult};
+use super::models::design_plane;
+
+/// How long a run goes on after a mission that failed or was aborted (SITL, no `--duration`),
+/// s: long enough to see where the robot settles.
+pub const AFTER_FAILURE: f64 = 5.0;
+
+/// When a path entered from LQR starts moving: TRACK holds this long first, s.
+pub const TRACK_LEAD: f64 = 1.0;
+
+/// What the loop owes the mission.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Pending {
+    /// The mission is running: its next call is due.
+    Running,
+    /// Its commands go out this tick; then `Then`.
+    Commands(Then),
+    /// Resume at this vehicle time.
+    Until(f64),
+    /// Answer after the next tick.
+    NextTick,
+    /// Waiting for IDENTIFY's recording.
+    Recording,
+    /// Waiting for the path to end.
+    PathEnd,
+    /// The identification worker runs for the mission.
+    Identifying,
+    /// The script has ended.
+    Ended,
+}
+
+/// What follows a mission's commands once they are carried out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Then {
+    Answer,
+    Recording,
+    PathEnd,
+}
+
+/// What the run lends the port at a tick.
+pub struct Env<'a> {
+    /// The identification's recording and worker.
+    pub identifier: &'a mut Identifier,
+    /// The run's identifications, for its report.
+    pub results: &'a mut Results,
+    /// The hub, for the mission's log lines and identification events.
+    pub hub: Option<&'a Hub>,
+    /// How identifications run.
+    pub identify: &'a IdentifyConfig,
+}
+
+/// The loop's end of a mission.
+#[derive(Debug)]
+pub struct MissionPort {
+    calls: Receiver<Call>,
+    answers: Sender<Answer>,
+    lockstep: bool,
+    pending: Pending,
+    aborted: Option<String>,
+    end: Option<(f64, MissionEnd)>,
+    /// The mission's commands of this tick.
+    commands: Vec<Command>,
+    last: Option<Telemetry>,
+}
+
+impl MissionPort {
+    /// The loop's end of the channels to a mission thread; `lockstep`: wait for the mission
+    /// while it runs (SITL).
+    pub fn new(calls: Receiver<Call>, answers: Sender<Answer>, lockstep: bool) -> Self {
+        Self {
+            calls,
+            answers,
+            lockstep,
+            pending: Pending::Running,
+            aborted: None,
+            end: None,
+            commands: Vec::with_capacity(8),
+            last: None,
+        }
+    }
+
+    /// How the mission ended and when, once it has.
+    pub fn end(&self) -> Option<&(f64, MissionEnd)> {
+        self.end.as_ref()
+    }
+
+    /// Why the mission was aborted, if it was.
+    pub fn aborted(&self) -> Option<&str> {
+        self.aborted.as_deref()
+    }
+
+    /// Whether the run is over at `t` because the mission is: the frame after a completed
+    /// mission's last instant, or [`AFTER_FAILURE`] after a failure or an abort.
+    pub fn run_over(&self, t: f64) -> bool {
+        match &self.end {
+            Some((at, MissionEnd::Completed)) => t > at + 1e-9,
+            Some((at, _)) => t > at + AFTER_FAILURE + 1e-9,
+            None => false,
+        }
+    }
+
+    /// Whether the mission waits for IDENTIFY's recording (the run then hands it over
+    /// instead of identifying it itself).
+    pub fn awaits_recording(&self) -> bool {
+        self.pending == Pending::Recording || self.pending == Pending::Commands(Then::Recording)
+    }
+
+    /// The mission's commands for the tick at `t` (s since the first frame): resumes what is
+    /// due, then (in lockstep, while the mission runs) takes its calls until one needs the
+    /// tick. Commands the run itself needs (the safe mode after a failed mission) go to
+    /// `queued`.
+    pub fn before_tick(
+        &mut self,
+        t: f64,
+        time_us: u64,
+        core: &mut Core,
+        env: &mut Env,
+        queued: &mut Vec<Command>,
+    ) -> &[Command] {
+        self.commands.clear();
+        if let Pending::Until(at) = self.pending
+            && t >= at - 1e-9
+        {
+            self.pending = Pending::Running;
+            self.answer(Reply::Done, t, core);
+        }
+        while self.pending == Pending::Running {
+            let call = if self.lockstep {
+                match self.calls.recv() {
+                    Ok(call) => call,
+                    Err(_) => {
+                        self.ended(t, Self::vanished(), core, queued);
+                        break;
+                    }
+                }
+            } else {
+                match self.calls.try_recv() {
+                    Ok(call) => call,
+                    Err(crossbeam_channel::TryRecvError::Empty) => break,
+                    Err(crossbeam_channel::TryRecvError::Disconnected) => {
+                        self.ended(t, Self::vanished(), core, queued);
+                        break;
+                    }
+                }
+            };
+            self.take(call, t, time_us, core, env, queued);
+        }
+        &self.commands
+    }
+
+    fn vanished() -> MissionEnd {
+        MissionEnd::Failed {
+            message: "the mission thread stopped without an end".to_string(),
+            line: 0,
+            column: 0,
+        }
+    }
+
+    fn take(
+        &mut self,
+        call: Call,
+        t: f64,
+        time_us: u64,
+        core: &mut Core,
+        env: &mut Env,
+        queued: &mut Vec<Command>,
+    ) {
+        if let Call::Ended(end) = call {
+            self.ended(t, end, core, queued);
+            return;
+        }
+        if let Some(why) = self.aborted.clone() {
+            self.answer(Reply::Aborted(why), t, core);
+            return;
+        }
+        match call {
+            Call::Arm => self.send(&[Command::Arm], Then::Answer),
+            Call::Disarm => self.send(&[Command::Disarm], Then::Answer),
+            Call::SetMode(mode) => self.send(&[Command::SetMode(mode)], Then::Answer),
+            Call::SetParam(p, v) => self.send(&[Command::SetParam(p, v)], Then::Answer),
+            Call::Until(at) if t >= at - 1e-9 => self.answer(Reply::Done, t, core),
+            Call::Until(at) => self.pending = Pending::Until(at),
+            Call::NextTick(deadline) if t >= deadline - 1e-9 => {
+                self.answer(Reply::Ticked(false), t, core)
+            }
+            Call::NextTick(_) => self.pending = Pending::NextTick,
+            Call::Excite(excitation) => {
+                let commands = excite_commands(&excitation);
+                self.send(&commands, Then::Recording);
+            }
+            Call::Identify(experiment) => {
+                env.identifier
+                    .start_for_mission(experiment, core.params(), env.identify);
+                self.pending = Pending::Identifying;
+                if self.lockstep {
+                    self.identification_done(t, core, env);
+                }
+            }
+            Call::UseModel(outcomes) => {
+                let reply = match use_model(core, &outcomes) {
+                    Ok(()) => Reply::Done,
+                    Err(why) => Reply::Refused(why),
+                };
+                self.answer(reply, t, core);
+            }
+            Call::Follow(path) => match path_commands(&path, core, self.last.as_ref(), time_us) {
+                Ok(commands) => self.send(&commands, Then::PathEnd),
+                Err(why) => self.answer(Reply::Refused(why), t, core),
+            },
+            Call::Param(p) => {
+                let value = core.params().get(p);
+                self.answer(Reply::Value(value), t, core);
+            }
+            Call::SaveModel(path, outcomes) => {
+                let reply =
+                    match crate::saved_model::save_identified(&path, core.params(), &outcomes) {
+                        Ok(planes) => Reply::Saved(format!(
+                            "the model of {} saved to {} (MDL_USE = 1)",
+                            planes
+                                .iter()
+                                .map(|p| p.name())
+                                .collect::<Vec<_>>()
+                                .join(" and "),
+                            path.display()
+                        )),
+                        Err(e) => Reply::Refused(e.to_string()),
+                    };
+                self.answer(reply, t, core);
+            }
+            Call::Log(text) => {
+                tracing::info!(t, "mission: {text}");
+                if let Some(hub) = env.hub {
+                    hub.publish(&Sample::Event(RunEvent::MissionLog(text.into())));
+                }
+                self.answer(Reply::Done, t, core);
+            }
+            Call::Ended(_) => unreachable!("handled above"),
+        }
+    }
+
+    fn send(&mut self, commands: &[Command], then: Then) {
+        self.commands.extend_from_slice(commands);
+        self.pending = Pending::Commands(then);
+    }
+
+    fn ended(&mut self, t: f64, end: MissionEnd, core: &Core, queued: &mut Vec<Command>) {
+        self.pending = Pending::Ended;
+        match &end {
+            MissionEnd::Completed => tracing::info!(t, "the mission completed"),
+            MissionEnd::Aborted(why) => tracing::warn!(t, "the mission was aborted: {why}"),
+            MissionEnd::Failed { .. } => {
+                tracing::error!(t, "the mission {end}");
+                if let Some(mode) = safe_mode(core) {
+                    queued.push(Command::SetMode(mode));
+                }
+            }
+        }
+        self.end = Some((t, end));
+    }
+
+    /// After the tick at `t`: answers what the tick finished, and aborts the mission when
+    /// someone else took over. `outcomes` are those of the mission's commands of this tick;
+    /// `others` the commands (and outcomes) of the hub's clients.
+    pub fn after_tick(
+        &mut self,
+        t: f64,
+        out: &TickOutput,
+        core: &mut Core,
+        outcomes: &[Outcome],
+        others: &[(Command, Outcome)],
+        env: &mut Env,
+    ) {
+        self.last = Some(out.telemetry);
+        if self.pending == Pending::Ended {
+            return;
+        }
+        if self.aborted.is_none()
+            && let Some(why) = self.takeover(out, outcomes, others)
+        {
+            tracing::warn!(t, "mission aborted: {why}");
+            if let Some(hub) = env.hub {
+                let text = format!("mission aborted: {why}");
+                hub.publish(&Sample::Event(RunEvent::MissionLog(text.into())));
+            }
+            self.aborted = Some(why);
+        }
+        if let Some(why) = self.aborted.clone() {
+            if !matches!(self.pending, Pending::Running | Pending::Ended) {
+                self.pending = Pending::Running;
+                self.answer(Reply::Aborted(why), t, core);
+            }
+            return;
+        }
+        match self.pending {
+            Pending::Commands(then) => {
+                let refused = self
+                    .commands
+                    .iter()
+                    .zip(outcomes)
+                    .find_map(|(c, o)| match o {
+                        Outcome::Accepted => None,
+                        Outcome::Denied(why) | Outcome::NotNow(why) => {
+                            Some(format!("{} refused: {why}", c.name()))
+                        }
+                    });
+                if let Some(why) = refused {
+                    self.pending = Pending::Running;
+                    self.answer(Reply::Refused(why), t, core);
+                    return;
+                }
+                match then {
+                    Then::Answer => {
+                        self.pending = Pending::Running;
+                        self.answer(Reply::Done, t, core);
+                    }
+                    Then::Recording => {
+                        self.pending = Pending::Recording;
+                        self.recording_done(t, out, core, env);
+                    }
+                    Then::PathEnd => {
+                        self.pending = Pending::PathEnd;
+                        self.path_done(t, out, core);
+                    }
+                }
+            }
+            Pending::NextTick => {
+                self.pending = Pending::Running;
+                self.answer(Reply::Ticked(true), t, core);
+            }
+            Pending::Recording => self.recording_done(t, out, core, env),
+            Pending::PathEnd => self.path_done(t, out, core),
+            Pending::Identifying => {
+                if !self.lockstep {
+                    self.identification_done(t, core, env);
+                }
+            }
+            Pending::Running | Pending::Until(_) | Pending::Ended => {}
+        }
+    }
+
+    fn recording_done(&mut self, t: f64, out: &TickOutput, core: &Core, env: &mut Env) {
+        if !out.events.iter().any(|e| *e == Event::IdentifyDone) {
+            return;
+        }
+        self.pending = Pending::Running;
+        let reply = match env.identifier.take_recording() {
+            Some(experiment) => {
+                if let Some(path) = &env.identify.experiment_path
+                    && let Err(e) = experiment.save(path)
+                {
+                    tracing::error!(error = %e, "cannot save the experiment");
+                }
+                Reply::Recorded(Arc::new(experiment))
+            }
+            None => Reply::Refused("IDENTIFY ended without a recording".to_string()),
+        };
+        self.answer(reply, t, core);
+    }
+
+    fn path_done(&mut self, t: f64, out: &TickOutput, core: &Core) {
+        let now = out.telemetry.time_us as f64 * 1e-6;
+        if core.mode() == Mode::Track && now >= core.reference().end() - 1e-9 {
+            self.pending = Pending::Running;
+            self.answer(Reply::Done, t, core);
+        }
+    }
+
+    fn identification_done(&mut self, t: f64, core: &mut Core, env: &mut Env) {
+        let Some(result) = env.identifier.finished(self.lockstep) else {
+            return;
+        };
+        if let Some(hub) = env.hub {
+            hub.publish(&Sample::Event(result.event()));
+        }
+        let reply = match &result {
+            WorkerResult::Done(outcomes) => Reply::Identified(outcomes.clone()),
+            WorkerResult::Panicked(why) => Reply::Refused(why.to_string()),
+        };
+        env.results.add(result);
+        self.pending = Pending::Running;
+        self.answer(reply, t, core);
+    }
+
+    /// Whether someone else took over in this tick, and how: a ground station's mode change,
+    /// arm, disarm, path or termination that was carried out, a failsafe, or a mode change the
+    /// mission did not ask for (IDENTIFY's own return to BALANCE excepted).
+    fn takeover(
+        &self,
+        out: &TickOutput,
+        outcomes: &[Outcome],
+        others: &[(Command, Outcome)],
+    ) -> Option<String> {
+        for (command, outcome) in others {
+            let takes_over = matches!(
+                command,
+                Command::Arm
+                    | Command::Disarm
+                    | Command::SetMode(_)
+                    | Command::FlyPath(_)
+                    | Command::SetReference(_)
+                    | Command::SetPositionRef(..)
+                    | Command::Terminate
+            );
+            if takes_over && *outcome == Outcome::Accepted {
+                let what = match command {
+                    Command::SetMode(mode) => format!("set the mode to {}", mode.name()),
+                    other => other.name().to_string(),
+                };
+                return Some(format!("a ground station took over ({what})"));
+            }
+        }
+        let mine = self
+            .commands
+            .iter()
+            .zip(outcomes)
+            .any(|(c, o)| *o == Outcome::Accepted && changes_mode(c));
+        let awaiting_recording = self.awaits_recording();
+        for event in out.events.iter() {
+            match event {
+                Event::Failsafe(kind, action) => {
+                    return Some(format!("failsafe {kind:?} ({action:?})"));
+                }
+                Event::ModeChanged { from, to } => {
+                    let identify_done =
+                        *from == Mode::Identify && *to == Mode::Balance && awaiting_recording;
+                    if !mine && !identify_done {
+                        return Some(format!(
+                            "the mode changed from {} to {}",
+                            from.name(),
+                            to.name()
+                        ));
+                    }
+                }
+                _ => {}
+            }
+        }
+        None
+    }
+
+    /// Answers the mission's call with the vehicle at `t`.
+    fn answer(&mut self, reply: Reply, t: f64, core: &Core) {
+        let state = vehicle_state(t, core, self.last.as_ref());
+        let models = Plane::BOTH.map(|p| core.lqr(p).is_some());
+        // A mission thread that has gone has nothing to hear.
+        let _ = self.answers.send(Answer {
+            reply,
+            state,
+            models,
+        });
+    }
+
+    /// The run ends: the waiting call (if any) is answered with an abort.
+    pub fn finish(&mut self, t: f64, core: &Core, why: &str) {
+        if !matches!(self.pending, Pending::Running | Pending::Ended) {
+            self.pending = Pending::Running;
+            self.answer(Reply::Aborted(why.to_string()), t, core);
+        }
+        self.aborted.get_or_insert_with(|| why.to_string());
+    }
+}
+
+fn changes_mode(command: &Command) -> bool {
+    matches!(
+        command,
+        Command::Arm | Command::Disarm | Command::SetMode(_) | Command::FlyPath(_)
+    )
+}
+
+/// The safest mode to leave the robot in after a failed mission: LQR with a model, else
+/// BALANCE (`None`: disarmed or fallen, or already there).
+fn safe_mode(core: &Core) -> Option<Mode> {
+    if !core.armed() || core.mode() == Mode::Fallen {
+        return None;
+    }
+    let target = if Plane::BOTH.iter().all(|p| core.lqr(*p).is_some()) {
+        Mode::Lqr
+    } else {
+        Mode::Balance
+    };
+    (core.mode() != target && !(core.mode() == Mode::Lqr && target == Mode::Balance))
+        .then_some(target)
+}
+
+/// The vehicle as the mission sees it at `t`: the last tick's state.
+fn vehicle_state(t: f64, core: &Core, last: Option<&Telemetry>) -> VehicleState {
+    let plane = |i: usize| match last {
+        Some(tm) => PlaneState {
+            tilt: tm.states[i][1].to_degrees(),
+            rate: tm.states[i][3].to_degrees(),
+            position: tm.states[i][0],
+            velocity: tm.states[i][2],
+            reference: tm.reference[i],
+        },
+        None => PlaneState::default(),
+    };
+    VehicleState {
+        time: t,
+        mode: core.mode().name().to_string(),
+        armed: core.armed(),
+        planes: [plane(0), plane(1)],
+    }
+}
+
+/// IDENTIFY's parameters and the switch, in one tick.
+fn excite_commands(excitation: &Excitation) -> Vec<Command> {
+    let code = f64::from(u8::from(excitation.planes[0]) + 2 * u8::from(excitation.planes[1]));
+    let mut commands = vec![Command::SetParam(P::ID_PLANES, code)];
+    if let Some(alpha) = excitation.alpha {
+        commands.push(Command::SetParam(P::ID_ALPHA, alpha));
+    }
+    if let Some(periods) = excitation.periods {
+        commands.push(Command::SetParam(P::ID_PERIODS, periods.round()));
+    }
+    if let Some(lead) = excitation.lead {
+        commands.push(Command::SetParam(P::ID_LEAD_S, lead));
+    }
+    commands.push(Command::SetMode(Mode::Identify));
+    commands
+}
+
+/// Installs the models of an identification whose every plane was accepted.
+fn use_model(core: &mut Core, outcomes: &[IdentifyOutcome]) -> Result<(), String> {
+    if outcomes.is_empty() {
+        return Err("the identification has no plane".to_string());
+    }
+    for outcome in outcomes {
+        match &outcome.result {
+            Ok(id) if id.accepted => {}
+            Ok(id) => {
+                return Err(format!(
+                    "the model of {} was not accepted: {}",
+                    outcome.plane, id.reason
+                ));
+            }
+            Err(e) => return Err(format!("no model of {}: {e}", outcome.plane)),
+        }
+    }
+    for outcome in outcomes {
+        let (Ok(id), Ok(plane)) = (&outcome.result, outcome.plane.parse::<Plane>()) else {
+            continue;
+        };
+        design_plane(
+            core,
+            plane,
+            &PlanarModel::new(id.p),
+            ModelSource::Identified,
+        )
+        .map_err(|e| {
+            format!(
+                "the LQR design on the model of {} failed: {e}",
+                outcome.plane
+            )
+        })?;
+        tracing::info!(plane = %outcome.plane, p = ?id.p, "model installed by the mission");
+    }
+    Ok(())
+}
+
+/// The commands that make TRACK follow `path` from where the vehicle is: entering TRACK
+/// (from LQR the path starts [`TRACK_LEAD`] later), or from where TRACK holds now.
+fn path_commands(
+    path: &PathSpec,
+    core: &Core,
+    last: Option<&Telemetry>,
+    time_us: u64,
+) -> Result<Vec<Command>, String> {
+    let now = time_us as f64 * 1e-6;
+    let in_track = core.mode() == Mode::Track;
+    let (from, start) = match (in_track, last) {
+        (true, Some(tm)) => {
+            let origin = core.track_origin();
+            (
+                [tm.reference[0] - origin[0], tm.reference[1] - origin[1]],
+                now,
+            )
+        }
+        _ => ([0.0; 2], now + TRACK_LEAD),
+    };
+    let reference = match path {
+        PathSpec::SmoothStep {
+            axis,
+            distance,
+            duration,
+        } => Reference::SmoothStep {
+            axis: axis.parse::<Plane>().map_err(|e| e.to_string())?,
+            from,
+            distance: *distance,
+            start,
+            duration: *duration,
+        },
+        PathSpec::Circle { radius, period } => Reference::Circle {
+            from,
+            radius: *radius,
+            period: *period,
+            start,
+        },
+        PathSpec::FigureEight { size, period } => Reference::FigureEight {
+            from,
+            size: *size,
+            period: *period,
+            start,
+        },
+        PathSpec::Track(spec) => spec.parse::<TrackSpec>()?.reference_from(from, start),
+        PathSpec::Waypoints {
+            points,
+            speed,
+            dwell,
+        } => {
+            // In the local frame, from where the ball is: the core moves it into TRACK's.
+            let speed = speed.unwrap_or_else(|| core.params().get(P::MIS_SPEED));
+            let here = last.map_or([0.0; 2], |tm| [tm.states[0][0], tm.states[1][0]]);
+            let path =
+                WaypointPath::new(here, points, speed, *dwell, now).map_err(|e| e.to_string())?;
+            return Ok(vec![Command::FlyPath(path)]);
+        }
+    };
+    if let Some(problem) = reference.problem() {
+        return Err(problem.to_string());
+    }
+    let mut commands = Vec::with_capacity(2);
+    if !in_track {
+        commands.push(Command::SetMode(Mode::Track));
+    }
+    commands.push(Command::SetReference(reference));
+    Ok(commands)
+}

@@ -1,0 +1,16 @@
+// `ballbot sitl --track SPEC`: identify the planes the path needs that have no model yet,
+// switch to LQR, follow the path (`args.track`, in the command line's form) and hold
+// `args.hold` seconds.
+
+let missing = args.planes.filter(|plane| !has_model(plane));
+wait(0.2);
+arm();
+if missing.len() > 0 {
+    wait(1.8);
+    let plane = if missing.len() == 2 { "both" } else { missing[0] };
+    use_model(identify(excite(#{ plane: plane })));
+}
+mode("LQR");
+wait(2.0);
+track(args.track);
+hold(args.hold);
