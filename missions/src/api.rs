@@ -31,7 +31,8 @@ pub const FUNCTIONS: &[(&str, &[usize])] = &[
     ("use_model", &[1]),
     ("has_model", &[1]),
     ("smooth_step", &[1]),
-    ("goto", &[3]),
+    // Not `goto`: the engine reserves that word, so a script could never call it.
+    ("go_to", &[3]),
     ("path", &[1, 2]),
     ("circle", &[1]),
     ("figure_eight", &[1]),
@@ -249,7 +250,16 @@ pub(crate) fn register(engine: &mut Engine, shared: &Arc<Shared>) {
     let s = shared.clone();
     engine.register_fn(
         "wait_until",
-        move |ctx: NativeCallContext, condition: FnPtr, timeout: Dynamic| -> Res<bool> {
+        move |ctx: NativeCallContext, condition: Dynamic, timeout: Dynamic| -> Res<bool> {
+            // Taken as any value, so that `wait_until(s.time > 1, 5)` is told what is wrong
+            // rather than that no such function exists.
+            let Some(condition) = condition.clone().try_cast::<FnPtr>() else {
+                return Err(bad(format!(
+                    "wait_until: `condition` must be a function of the state such as \
+                     |s| s.time > 10.0, not {}",
+                    condition.type_name()
+                )));
+            };
             let timeout = positive("wait_until", "timeout", &timeout, LONGEST_WAIT).map_err(bad)?;
             let mut state = s.vehicle().state();
             let deadline = state.time + timeout;
@@ -257,7 +267,15 @@ pub(crate) fn register(engine: &mut Engine, shared: &Arc<Shared>) {
             loop {
                 let held: bool = condition
                     .call_within_context(&ctx, (Dynamic::from_map(state_map(&state)),))
-                    .map_err(|e| bad(format!("wait_until: the condition failed: {e}")))?;
+                    .map_err(|e| {
+                        // An abort or a limit inside the condition stays what it is: not
+                        // catchable by the script's try/catch.
+                        if e.is_catchable() {
+                            bad(format!("wait_until: the condition failed: {e}"))
+                        } else {
+                            e
+                        }
+                    })?;
                 if held {
                     return Ok(true);
                 }
@@ -340,12 +358,21 @@ pub(crate) fn register(engine: &mut Engine, shared: &Arc<Shared>) {
     });
     register_paths(engine, shared);
     let s = shared.clone();
-    engine.register_fn("log", move |text: Dynamic| {
-        let text = text.to_string();
+    engine.register_fn("log", move |ctx: NativeCallContext, value: Dynamic| {
+        // As `print` shows it: a recording or an identification by its own `to_string`.
+        let text = match value.clone().into_immutable_string() {
+            Ok(text) => text.to_string(),
+            Err(_) => ctx
+                .call_native_fn::<rhai::ImmutableString>("to_string", (value.clone(),))
+                .map_or_else(|_| value.to_string(), |text| text.to_string()),
+        };
         s.vehicle().log(&text);
     });
     let s = shared.clone();
     engine.on_print(move |text| s.vehicle().log(text));
+    // `debug` goes to the log too, not to the autopilot's standard output.
+    let s = shared.clone();
+    engine.on_debug(move |text, _source, _position| s.vehicle().log(text));
     let s = shared.clone();
     engine.register_fn(
         "save_model",
@@ -467,9 +494,9 @@ fn register_paths(engine: &mut Engine, shared: &Arc<Shared>) {
     );
     let s = shared.clone();
     engine.register_fn(
-        "goto",
+        "go_to",
         move |ctx: NativeCallContext, x: Dynamic, y: Dynamic, speed: Dynamic| -> Res<()> {
-            let f = "goto";
+            let f = "go_to";
             let point = [
                 crate::args::number(f, "x", &x).map_err(bad)?,
                 crate::args::number(f, "y", &y).map_err(bad)?,

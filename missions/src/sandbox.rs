@@ -41,12 +41,15 @@ impl ModuleResolver for FolderResolver {
             && Path::new(path)
                 .components()
                 .all(|c| matches!(c, Component::Normal(_)));
+        // A refusal is a runtime error, not `ErrorModuleNotFound`: the engine replaces that
+        // one's message with the bare path, and the reason would be lost.
         if !inside {
-            return Err(EvalAltResult::ErrorModuleNotFound(
+            return Err(EvalAltResult::ErrorRuntime(
                 format!(
-                    "{path} (a mission imports only from its own folder: a name such as \
-                     \"paths\", without `..` or a leading `/`)"
-                ),
+                    "import \"{path}\": a mission imports only from its own folder (a name \
+                     such as \"paths\", without `..` or a leading `/`)"
+                )
+                .into(),
                 pos,
             )
             .into());
@@ -54,8 +57,9 @@ impl ModuleResolver for FolderResolver {
         match &self.files {
             // Resolved against the folder, never against the importing file's own place.
             Some(files) => files.resolve(engine, None, path, pos),
-            None => Err(EvalAltResult::ErrorModuleNotFound(
-                format!("{path} (a built-in mission has no folder to import from)"),
+            None => Err(EvalAltResult::ErrorRuntime(
+                format!("import \"{path}\": a built-in mission has no folder to import from")
+                    .into(),
                 pos,
             )
             .into()),
