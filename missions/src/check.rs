@@ -3,7 +3,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use rhai::{AST, ASTNode, Engine, Expr};
+use rhai::{AST, ASTNode, Engine, Expr, Stmt};
 
 use crate::api::FUNCTIONS;
 
@@ -42,12 +42,6 @@ pub fn check(engine: &Engine, ast: &AST) -> Vec<Problem> {
             .extend(arities.iter().copied());
     }
     let vehicle: BTreeSet<&str> = FUNCTIONS.iter().map(|(n, _)| *n).collect();
-    for f in ast.iter_functions() {
-        known
-            .entry(f.name.to_string())
-            .or_default()
-            .insert(f.params.len());
-    }
     for (name, arity) in engine.collect_fn_metadata(
         None,
         |info| Some((info.metadata.name.to_string(), info.metadata.num_params)),
@@ -57,14 +51,25 @@ pub fn check(engine: &Engine, ast: &AST) -> Vec<Problem> {
             known.entry(name).or_default().insert(arity);
         }
     }
+    // A native function called as a method takes its object as the first argument; a script's
+    // own function takes it as `this`, beside its parameters.
+    let mut methods = known.clone();
+    for f in ast.iter_functions() {
+        let name = f.name.to_string();
+        known
+            .entry(name.clone())
+            .or_default()
+            .insert(f.params.len());
+        methods.entry(name).or_default().insert(f.params.len() + 1);
+    }
     let mut problems = Vec::new();
     ast.walk(&mut |path: &[ASTNode]| {
-        let Some(ASTNode::Expr(expr)) = path.last() else {
-            return true;
-        };
-        let (call, method, pos) = match expr {
-            Expr::FnCall(call, pos) => (call, false, *pos),
-            Expr::MethodCall(call, pos) => (call, true, *pos),
+        // A call as a statement (`arm();`) is a statement node, a call inside an expression an
+        // expression node.
+        let (call, method, pos) = match path.last() {
+            Some(ASTNode::Stmt(Stmt::FnCall(call, pos))) => (call, false, *pos),
+            Some(ASTNode::Expr(Expr::FnCall(call, pos))) => (call, false, *pos),
+            Some(ASTNode::Expr(Expr::MethodCall(call, pos))) => (call, true, *pos),
             _ => return true,
         };
         if call.is_operator_call()
@@ -80,7 +85,8 @@ pub fn check(engine: &Engine, ast: &AST) -> Vec<Problem> {
         }
         let arity = call.args.len() + usize::from(method);
         let (line, column) = (pos.line().unwrap_or(0), pos.position().unwrap_or(0));
-        match known.get(call.name.as_str()) {
+        let arities = if method { &methods } else { &known };
+        match arities.get(call.name.as_str()) {
             None => problems.push(Problem {
                 line,
                 column,

@@ -118,6 +118,28 @@ impl Mission {
         folder: Option<&Path>,
         limits: Limits,
     ) -> Result<Self, MissionError> {
+        let mission = Self::compile(name, source, folder, limits)?;
+        if let Some(problem) = mission.problems().into_iter().next() {
+            return Err(MissionError::Check {
+                name: name.to_string(),
+                problem,
+            });
+        }
+        Ok(mission)
+    }
+
+    /// Compiles a mission from its text without checking its calls, for listing every
+    /// problem with [`Mission::problems`] (what `ballbot check` reports). Run only a mission
+    /// that [`Mission::parse`] or [`Mission::load`] returned.
+    ///
+    /// # Errors
+    /// [`MissionError::Syntax`].
+    pub fn compile(
+        name: &str,
+        source: &str,
+        folder: Option<&Path>,
+        limits: Limits,
+    ) -> Result<Self, MissionError> {
         let engine = engine(&limits, folder, Arc::new(Budget::default()));
         let mut ast = engine.compile(source).map_err(|e| {
             let position = e.position();
@@ -129,19 +151,12 @@ impl Mission {
             }
         })?;
         ast.set_source(name);
-        let mission = Self {
+        Ok(Self {
             name: name.to_string(),
             folder: folder.map(Path::to_path_buf),
             limits,
             ast,
-        };
-        if let Some(problem) = mission.problems().into_iter().next() {
-            return Err(MissionError::Check {
-                name: name.to_string(),
-                problem,
-            });
-        }
-        Ok(mission)
+        })
     }
 
     /// Its name (the file, or the built-in mission's name).
@@ -149,7 +164,8 @@ impl Mission {
         &self.name
     }
 
-    /// Every call the check refuses (none for a mission that [`Mission::parse`] returned).
+    /// Every call the check refuses, in the order they appear (none for a mission that
+    /// [`Mission::parse`] returned; see [`Mission::compile`]).
     pub fn problems(&self) -> Vec<Problem> {
         let mut engine = engine(&self.limits, self.folder.as_deref(), Arc::default());
         register(&mut engine, &Arc::new(dummy_shared()));
