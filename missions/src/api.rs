@@ -359,14 +359,13 @@ pub(crate) fn register(engine: &mut Engine, shared: &Arc<Shared>) {
     register_paths(engine, shared);
     let s = shared.clone();
     engine.register_fn("log", move |ctx: NativeCallContext, value: Dynamic| {
-        // As `print` shows it: a recording or an identification by its own `to_string`.
-        let text = match value.clone().into_immutable_string() {
-            Ok(text) => text.to_string(),
-            Err(_) => ctx
-                .call_native_fn::<rhai::ImmutableString>("to_string", (value.clone(),))
-                .map_or_else(|_| value.to_string(), |text| text.to_string()),
-        };
-        s.vehicle().log(&text);
+        log_value(&s, &ctx, &value);
+    });
+    // The standard library's `log(x)` is the logarithm of a float, and a function of the exact
+    // type wins over one of any type: without this, `log(state().time)` logs nothing.
+    let s = shared.clone();
+    engine.register_fn("log", move |ctx: NativeCallContext, value: f64| {
+        log_value(&s, &ctx, &Dynamic::from_float(value));
     });
     let s = shared.clone();
     engine.on_print(move |text| s.vehicle().log(text));
@@ -383,6 +382,18 @@ pub(crate) fn register(engine: &mut Engine, shared: &Arc<Shared>) {
             s.call(&ctx, "save_model", &call, kind, |v| v.save_model(&path))
         },
     );
+}
+
+/// Logs a value as `print` shows it (a recording or an identification by its own
+/// `to_string`).
+fn log_value(s: &Shared, ctx: &NativeCallContext, value: &Dynamic) {
+    let text = match value.clone().into_immutable_string() {
+        Ok(text) => text.to_string(),
+        Err(_) => ctx
+            .call_native_fn::<rhai::ImmutableString>("to_string", (value.clone(),))
+            .map_or_else(|_| value.to_string(), |text| text.to_string()),
+    };
+    s.vehicle().log(&text);
 }
 
 fn excitation(spec: &Dynamic) -> Result<Excitation, String> {

@@ -500,13 +500,19 @@ fn args_print_and_log_reach_the_script_and_the_vehicle() {
         "print(`distance ${args.distance}`);
 log(args.missing == ());
 debug(1);
-log(42);",
+log(42);
+log(0.5);
+log([1, 2]);",
     );
     let fake = Fake::new();
     let (end, _) = fake.run_mission(&m, args);
     assert_eq!(end, MissionEnd::Completed);
     // THEN print, log and debug all go to the vehicle's log
-    assert_eq!(fake.world().logs, ["distance 0.3", "true", "1", "42"]);
+    // (a float too: the standard library's `log(x)`, a logarithm, does not take its place)
+    assert_eq!(
+        fake.world().logs,
+        ["distance 0.3", "true", "1", "42", "0.5", "[1, 2]"]
+    );
     // ...and `args` is a constant of the top level, not seen inside a function
     let (message, ..) = fails("fn f() { args }\nf();");
     assert!(message.contains("Variable not found: args"), "{message}");
