@@ -1,5 +1,10 @@
 //! The operation budget between two vehicle calls, and the flags that say why a script was
 //! stopped (shared by the engine's progress callback and the vehicle functions).
+//!
+//! The engine reports each operation it does. The budget counts those reports rather than
+//! reading the engine's running total: a function the script hands to a vehicle function (a
+//! `wait_until` condition) runs on a copy of the engine's state whose total starts again from
+//! the caller's, so the total can go back, and a budget measured on it grew with every tick.
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -7,10 +12,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// How a run stands.
 #[derive(Debug, Default)]
 pub struct Budget {
-    /// Operations done so far (as the engine last reported).
-    done: AtomicU64,
-    /// Operations done when the last vehicle call returned.
-    at_last_call: AtomicU64,
+    /// Operations since the last vehicle call returned.
+    since_call: AtomicU64,
     /// Why the script was stopped from outside the script's own errors, if it was.
     stopped: Mutex<Option<Stop>>,
 }
@@ -25,10 +28,9 @@ pub enum Stop {
 }
 
 impl Budget {
-    /// The engine's progress report: whether the limit is exceeded.
-    pub fn progress(&self, operations: u64, limit: u64) -> bool {
-        self.done.store(operations, Ordering::Relaxed);
-        let since = operations.saturating_sub(self.at_last_call.load(Ordering::Relaxed));
+    /// The engine did one more operation: whether the limit is exceeded.
+    pub fn progress(&self, limit: u64) -> bool {
+        let since = self.since_call.fetch_add(1, Ordering::Relaxed) + 1;
         if since > limit {
             self.stop(Stop::Operations(limit));
             true
@@ -39,8 +41,7 @@ impl Budget {
 
     /// A vehicle call returned: the budget starts again.
     pub fn vehicle_called(&self) {
-        self.at_last_call
-            .store(self.done.load(Ordering::Relaxed), Ordering::Relaxed);
+        self.since_call.store(0, Ordering::Relaxed);
     }
 
     /// Records why the script stops (the first reason wins).
@@ -65,10 +66,15 @@ mod tests {
     #[test]
     fn the_budget_counts_from_the_last_vehicle_call() {
         let budget = Budget::default();
-        assert!(!budget.progress(90, 100));
+        for _ in 0..90 {
+            assert!(!budget.progress(100));
+        }
         budget.vehicle_called();
-        assert!(!budget.progress(180, 100));
-        assert!(budget.progress(191, 100));
+        for _ in 0..100 {
+            assert!(!budget.progress(100));
+        }
+        assert_eq!(budget.stopped(), None);
+        assert!(budget.progress(100));
         assert_eq!(budget.stopped(), Some(Stop::Operations(100)));
     }
 }

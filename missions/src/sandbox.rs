@@ -80,9 +80,10 @@ pub fn engine(limits: &Limits, folder: Option<&Path>, budget: Arc<Budget>) -> En
         .set_module_resolver(FolderResolver::new(folder));
     engine.disable_symbol("eval");
     let limit = limits.operations;
-    engine.on_progress(move |operations| {
+    // Called once per operation; the budget counts the calls (see `Budget`).
+    engine.on_progress(move |_total| {
         budget
-            .progress(operations, limit)
+            .progress(limit)
             .then(|| Dynamic::from("the operation limit"))
     });
     engine

@@ -267,3 +267,30 @@ fn a_module_in_the_missions_own_folder_is_imported() {
     assert!(failure(&end).0.contains("nosuch"), "{end:?}");
     let _ = std::fs::remove_dir_all(&folder);
 }
+
+#[test]
+fn a_wait_until_condition_gets_the_operation_budget_of_one_instant_per_tick() {
+    // GIVEN a condition whose work grows by 100 loop iterations at each tick, with a budget of
+    // 1000 operations (the second evaluation needs more)
+    let limits = Limits {
+        operations: 1000,
+        ..Limits::default()
+    };
+    let m = mission_with(
+        "let n = 0;
+let held = wait_until(|s| {
+    n += 1;
+    let i = 0;
+    while i < n * 100 { i += 1; }
+    false
+}, 5);
+log(`held ${held} after ${n} evaluations`);",
+        limits,
+    );
+    let fake = Fake::new();
+    let (end, _) = fake.run_mission(&m, Map::new());
+    // THEN the limit stops it within a few ticks, once one evaluation needs more than the budget
+    let (message, ..) = failure(&end);
+    assert!(message.contains("MIS_OPS"), "{message}");
+    assert!(fake.world().ticks < 10, "{} ticks", fake.world().ticks);
+}
