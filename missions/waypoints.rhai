@@ -10,7 +10,7 @@ if !has_model("x") || !has_model("y") {
 mode("LQR");
 wait(2.0);
 let start = state();
-goto(start.x.position + 0.3, start.y.position, 0.1);
+go_to(start.x.position + 0.3, start.y.position, 0.1);
 let legs = [[0.5, 0.2], [0.2, 0.5], [-0.1, 0.1]];
 for leg in legs {
     let p = [start.x.position + leg[0], start.y.position + leg[1]];

@@ -150,7 +150,13 @@ impl Mission {
         }
     }
 
-    fn compile(
+    /// Compiles a mission from its text without checking its calls, for listing every
+    /// problem with [`Mission::problems`] (what `ballbot check` reports). Run only a mission
+    /// that [`Mission::parse`] or [`Mission::load`] returned.
+    ///
+    /// # Errors
+    /// [`MissionError::Syntax`].
+    pub fn compile(
         name: &str,
         source: &str,
         folder: Option<&Path>,
@@ -180,7 +186,8 @@ impl Mission {
         &self.name
     }
 
-    /// Every call the check refuses (none for a mission that [`Mission::parse`] returned).
+    /// Every call the check refuses, in the order they appear (none for a mission that
+    /// [`Mission::parse`] returned; see [`Mission::compile`]).
     pub fn problems(&self) -> Vec<Problem> {
         let mut engine = engine(&self.limits, self.folder.as_deref(), Arc::default());
         register(&mut engine, &Arc::new(dummy_shared()));
