@@ -60,7 +60,7 @@ pub struct RobotRun {
 pub fn run_robot(options: RobotOptions) -> anyhow::Result<RobotRun> {
     use anyhow::Context;
     let mut core = Core::new(options.params.clone());
-    install_known_models(&mut core, options.mission.needs_both_models(), None)?;
+    let models = install_known_models(&mut core, options.mission.needs_both_models(), None)?;
     let mission = options.mission.load(core.params())?;
     let timeout = Duration::from_secs_f64(core.params().get(P::FS_HAL_TO_MS) / 1000.0);
     let mut board = MavlinkBoard::open(&options.address, timeout.max(Duration::from_millis(20)))
@@ -87,7 +87,7 @@ pub fn run_robot(options: RobotOptions) -> anyhow::Result<RobotRun> {
         .context("cannot open the ground-station endpoints")?;
     let (mission_run, mut port) = match mission {
         Some((mission, args)) => {
-            let (run, port) = MissionRun::start(mission, args, false);
+            let (run, port) = MissionRun::start(mission, args, false, models);
             (Some(run), Some(port))
         }
         None => (None, None),

@@ -225,7 +225,7 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
     let plant = Plant::new(plant_params, options.seed);
     let truth = plant.linearize();
     let mut core = Core::new(params);
-    install_known_models(
+    let models = install_known_models(
         &mut core,
         options.mission.needs_both_models(),
         Some(PlanarModel::from_ab(&truth.a, &truth.b)),
@@ -255,7 +255,7 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
     // SITL is in lockstep with its mission: vehicle time stands still while the script runs.
     let (mission_run, mut port) = match mission {
         Some((mission, args)) => {
-            let (run, port) = MissionRun::start(mission, args, true);
+            let (run, port) = MissionRun::start(mission, args, true, models);
             (Some(run), Some(port))
         }
         None => (None, None),

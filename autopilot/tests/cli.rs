@@ -214,9 +214,12 @@ fn without_wall_clock(mut r: serde_json::Value) -> serde_json::Value {
 
 #[test]
 fn the_main_job_runs_the_pipeline_and_is_reproducible() {
-    let run = |name: &str| {
+    // `ballbot sitl --mission missions/paper.rhai --seed 3` twice, and the main job itself
+    // (which runs the same mission, built in).
+    let paper = format!("{}/../missions/paper.rhai", env!("CARGO_MANIFEST_DIR"));
+    let run = |name: &str, mission: Option<&str>| {
         let path = temp(name);
-        let out = ballbot(&[
+        let mut args = vec![
             "sitl",
             "--seed",
             "3",
@@ -224,17 +227,39 @@ fn the_main_job_runs_the_pipeline_and_is_reproducible() {
             "max",
             "--report",
             path.to_str().unwrap(),
-        ]);
+        ];
+        if let Some(file) = mission {
+            args.extend(["--mission", file]);
+        }
+        let out = ballbot(&args);
         succeeded(&out);
         report(&path)
     };
-    let a = run("main-a.json");
-    let b = run("main-b.json");
+    let a = run("main-a.json", Some(&paper));
+    let b = run("main-b.json", Some(&paper));
+    let main = run("main.json", None);
     assert_eq!(
         without_wall_clock(a.clone()),
         without_wall_clock(b),
         "two runs differ beyond wall-clock fields"
     );
+    assert_eq!(a["motor_command_hash"], main["motor_command_hash"]);
+    assert_eq!(a["mission_run"]["end"], "completed");
+    assert_eq!(
+        main["mission_run"]["file"],
+        "missions/paper.rhai (built in)"
+    );
+    // The identified p within 5 % of the truth.
+    let p = a["identification"][0]["p"].as_array().unwrap();
+    let truth = a["truth"]["y"]["p"].as_array().unwrap();
+    for (i, (p, t)) in p.iter().zip(truth).enumerate() {
+        let (p, t) = (p.as_f64().unwrap(), t.as_f64().unwrap());
+        assert!(
+            (p - t).abs() <= 0.05 * t.abs(),
+            "p{}: {p} against {t}",
+            i + 1
+        );
+    }
     assert_eq!(a["final_mode"], "TRACK");
     assert_eq!(a["identification"][0]["accepted"], true);
     // IDENTIFY's excitation tilts the body by up to about 3 deg on purpose; the rest of the run

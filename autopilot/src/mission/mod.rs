@@ -49,7 +49,13 @@ pub struct MissionRun {
 
 impl MissionRun {
     /// Starts `mission` with `args`; the port goes to the run loop (`lockstep` in SITL).
-    pub fn start(mission: Mission, args: Map, lockstep: bool) -> (MissionRun, MissionPort) {
+    /// `models`: whether the run starts with a model of x, y (`has_model` before any call).
+    pub fn start(
+        mission: Mission,
+        args: Map,
+        lockstep: bool,
+        models: [bool; 2],
+    ) -> (MissionRun, MissionPort) {
         let (calls_tx, calls_rx) = crossbeam_channel::bounded(1);
         let (answers_tx, answers_rx) = crossbeam_channel::bounded(1);
         let port = MissionPort::new(calls_rx, answers_tx, lockstep);
@@ -59,7 +65,7 @@ impl MissionRun {
         let thread = std::thread::Builder::new()
             .name("mission".to_string())
             .spawn(move || {
-                let vehicle = LinkedVehicle::new(calls_tx.clone(), answers_rx);
+                let vehicle = LinkedVehicle::new(calls_tx.clone(), answers_rx, models);
                 let end = mission.run(Box::new(vehicle), args, &thread_journal);
                 let _ = calls_tx.send(protocol::Call::Ended(end.clone()));
                 end

@@ -28,13 +28,13 @@ pub struct LinkedVehicle {
 }
 
 impl LinkedVehicle {
-    /// The mission's end of the channels.
-    pub fn new(calls: Sender<Call>, answers: Receiver<Answer>) -> Self {
+    /// The mission's end of the channels; `models`: the models the run starts with.
+    pub fn new(calls: Sender<Call>, answers: Receiver<Answer>, models: [bool; 2]) -> Self {
         Self {
             calls,
             answers,
             state: VehicleState::default(),
-            models: [false; 2],
+            models,
             aborted: None,
             used: None,
         }

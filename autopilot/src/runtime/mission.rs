@@ -93,11 +93,14 @@ pub struct MissionPort {
     /// The mission's commands of this tick.
     commands: Vec<Command>,
     last: Option<Telemetry>,
+    /// The run ends with the mission (SITL); on the robot it goes on balancing.
+    ends_run: bool,
 }
 
 impl MissionPort {
     /// The loop's end of the channels to a mission thread; `lockstep`: wait for the mission
-    /// while it runs (SITL).
+    /// while it runs, and end the run with it (SITL). Otherwise (the robot) the run goes on
+    /// after the mission until it is interrupted.
     pub fn new(calls: Receiver<Call>, answers: Sender<Answer>, lockstep: bool) -> Self {
         Self {
             calls,
@@ -108,6 +111,7 @@ impl MissionPort {
             end: None,
             commands: Vec::with_capacity(8),
             last: None,
+            ends_run: lockstep,
         }
     }
 
@@ -121,9 +125,12 @@ impl MissionPort {
         self.aborted.as_deref()
     }
 
-    /// Whether the run is over at `t` because the mission is: the frame after a completed
-    /// mission's last instant, or [`AFTER_FAILURE`] after a failure or an abort.
+    /// Whether the run is over at `t` because the mission is (SITL): the frame after a
+    /// completed mission's last instant, or [`AFTER_FAILURE`] after a failure or an abort.
     pub fn run_over(&self, t: f64) -> bool {
+        if !self.ends_run {
+            return false;
+        }
         match &self.end {
             Some((at, MissionEnd::Completed)) => t > at + 1e-9,
             Some((at, _)) => t > at + AFTER_FAILURE + 1e-9,
