@@ -160,7 +160,7 @@ enum Cmd {
         /// The experiment file.
         experiment: PathBuf,
         /// Only this plane (x or y).
-        #[arg(long)]
+        #[arg(long, value_parser = ["x", "y"])]
         plane: Option<String>,
         /// Write identification.json and identification.md here.
         #[arg(long)]

@@ -191,6 +191,19 @@ fn identify_repeats_the_identification_offline_from_the_experiment_file() {
     let out = ballbot(&["identify", bogus.to_str().unwrap()]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("not an IDENTIFY recording"));
+    // A recording whose command limit was edited negative: refused by field, not a panic.
+    let mut tampered: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&experiment).unwrap()).unwrap();
+    tampered["planes"][0]["controller"]["u_max"] = serde_json::json!(-1.0);
+    let broken = temp("negative-u-max.json");
+    std::fs::write(&broken, tampered.to_string()).unwrap();
+    let out = ballbot(&["identify", broken.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("planes[0] (y).controller.u_max") && stderr.contains("-1 is outside"),
+        "{stderr}"
+    );
 }
 
 /// The report with its wall-clock fields taken out.

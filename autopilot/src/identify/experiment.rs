@@ -157,6 +157,14 @@ pub enum ExperimentFileError {
         /// The parser's message.
         message: String,
     },
+    /// An experiment, but one identification cannot use.
+    #[error("experiment file {path} is refused: {invalid}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// The field and why.
+        invalid: super::validation::InvalidField,
+    },
 }
 
 impl Experiment {
@@ -172,19 +180,46 @@ impl Experiment {
         })
     }
 
-    /// Reads one.
+    /// Reads one and checks it ([`Experiment::validate`]).
     ///
     /// # Errors
-    /// [`ExperimentFileError`] naming the file.
+    /// [`ExperimentFileError`] naming the file (and, for a field identification cannot use,
+    /// the field, its value and what is allowed).
     pub fn load(path: &std::path::Path) -> Result<Self, ExperimentFileError> {
         let text = std::fs::read_to_string(path).map_err(|source| ExperimentFileError::Io {
             path: path.display().to_string(),
             source,
         })?;
-        serde_json::from_str(&text).map_err(|e| ExperimentFileError::Format {
-            path: path.display().to_string(),
-            message: e.to_string(),
+        Self::from_json(&text).map_err(|e| match e {
+            ExperimentFileError::Format { message, .. } => ExperimentFileError::Format {
+                path: path.display().to_string(),
+                message,
+            },
+            ExperimentFileError::Invalid { invalid, .. } => ExperimentFileError::Invalid {
+                path: path.display().to_string(),
+                invalid,
+            },
+            io => io,
         })
+    }
+
+    /// Parses and checks the JSON of one (the file's path left empty in the error).
+    ///
+    /// # Errors
+    /// [`ExperimentFileError::Format`] or [`ExperimentFileError::Invalid`].
+    pub fn from_json(text: &str) -> Result<Self, ExperimentFileError> {
+        let experiment: Self =
+            serde_json::from_str(text).map_err(|e| ExperimentFileError::Format {
+                path: String::new(),
+                message: e.to_string(),
+            })?;
+        experiment
+            .validate()
+            .map_err(|invalid| ExperimentFileError::Invalid {
+                path: String::new(),
+                invalid,
+            })?;
+        Ok(experiment)
     }
 }
 

@@ -17,6 +17,7 @@ pub mod lm;
 pub mod multisine;
 pub mod plots;
 pub mod summary;
+pub mod validation;
 
 use std::time::Instant;
 
