@@ -5,6 +5,10 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+pub mod rules;
+
+pub use rules::{RULES, Rule};
+
 /// Why a parameter was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ParamError {
@@ -24,6 +28,14 @@ pub enum ParamError {
         max: f64,
         /// Its unit.
         unit: &'static str,
+    },
+    /// Each value in range, but together they break a rule between parameters.
+    #[error("parameters {values} break a rule: {rule} ({why})", rule = .rule.text, why = .rule.why)]
+    Combination {
+        /// The rule.
+        rule: &'static Rule,
+        /// `NAME = value` of each parameter of the rule.
+        values: String,
     },
     /// The file could not be read or written.
     #[error("parameter file {path}: {message}")]
@@ -213,6 +225,39 @@ impl Params {
         Ok(())
     }
 
+    /// Sets a parameter after checking its range and every rule that involves it
+    /// ([`RULES`]); a refused value leaves the old one in place. This is the check for a
+    /// change while running (a ground station's PARAM_SET, a mission's `set_param`). It does
+    /// not allocate unless it refuses.
+    ///
+    /// # Errors
+    /// [`ParamError::OutOfRange`], or [`ParamError::Combination`] naming the rule and the
+    /// values of its parameters.
+    pub fn set_checked(&mut self, p: P, value: f64) -> Result<(), ParamError> {
+        let old = self.get(p);
+        self.set(p, value)?;
+        if let Some(rule) = rules::broken_by(self, p) {
+            let values = rule.values(self);
+            self.values[p as usize] = old;
+            return Err(ParamError::Combination { rule, values });
+        }
+        Ok(())
+    }
+
+    /// The first rule between parameters that these values break.
+    ///
+    /// # Errors
+    /// [`ParamError::Combination`].
+    pub fn check_rules(&self) -> Result<(), ParamError> {
+        match rules::first_broken(self) {
+            Some(rule) => Err(ParamError::Combination {
+                rule,
+                values: rule.values(self),
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// Sets a parameter by name.
     ///
     /// # Errors
@@ -244,10 +289,12 @@ impl Params {
         })
     }
 
-    /// Parses `NAME = value` TOML over the defaults.
+    /// Parses `NAME = value` TOML over the defaults; the whole file is then judged by the
+    /// rules between parameters (so the order of its lines does not matter).
     ///
     /// # Errors
-    /// [`ParamError`] for a parse error, an unknown name or an out-of-range value.
+    /// [`ParamError`] for a parse error, an unknown name, an out-of-range value or a broken
+    /// rule between parameters.
     pub fn from_toml(text: &str) -> Result<Self, ParamError> {
         let table: toml::Table = toml::from_str(text).map_err(|e| ParamError::File {
             path: String::new(),
@@ -268,6 +315,7 @@ impl Params {
             };
             params.set_by_name(name, number)?;
         }
+        params.check_rules()?;
         Ok(params)
     }
 

@@ -441,8 +441,12 @@ impl Core {
                         "the wheel geometry can only change while disarmed",
                     ));
                 }
-                if self.params.set(p, value).is_err() {
-                    return Err(Outcome::Denied("value out of the parameter's range"));
+                match self.params.set_checked(p, value) {
+                    Ok(()) => {}
+                    Err(crate::ParamError::Combination { rule, .. }) => {
+                        return Err(Outcome::Denied(rule.text));
+                    }
+                    Err(_) => return Err(Outcome::Denied("value out of the parameter's range")),
                 }
                 self.gains = Gains::new(&self.params);
                 if p == P::WHEEL_LAT_DEG {

@@ -329,6 +329,27 @@ fn a_parameter_out_of_range_is_denied() {
 }
 
 #[test]
+fn a_parameter_that_breaks_a_rule_with_another_is_denied_by_the_rule() {
+    // GIVEN a core at LOOP_HZ = 100 (a mission's set_param or a PARAM_SET)
+    let mut rig = Rig::new();
+    assert_eq!(
+        rig.send(Command::SetParam(P::MPC_LPF_HZ, 20.0)),
+        Outcome::Accepted
+    );
+    assert_eq!(
+        rig.send(Command::SetParam(P::LOOP_HZ, 100.0)),
+        Outcome::Accepted
+    );
+    // WHEN the MPC filter is set to the Nyquist rate, each value in its range
+    // THEN denied with the rule naming both, the old value kept
+    assert_eq!(
+        rig.send(Command::SetParam(P::MPC_LPF_HZ, 50.0)),
+        Outcome::Denied("MPC_LPF_HZ must be at most LOOP_HZ / 4")
+    );
+    assert_eq!(rig.core.params().get(P::MPC_LPF_HZ), 20.0);
+}
+
+#[test]
 fn the_wheel_geometry_is_not_changed_while_armed() {
     // GIVEN an armed core
     let mut rig = Rig::new().armed();

@@ -39,13 +39,14 @@ impl ParamMirror {
         let _ = self.values.set(p, value);
     }
 
-    /// Checks a value against the declaration (the core checks again).
+    /// Checks a value against the declaration and the rules between parameters (the core
+    /// checks again).
     ///
     /// # Errors
     /// The text for a STATUSTEXT: the name, the value and the allowed range.
     pub fn check(&self, p: P, value: f64) -> Result<(), String> {
         let mut probe = self.values.clone();
-        probe.set(p, value).map_err(|e| match e {
+        probe.set_checked(p, value).map_err(|e| match e {
             crate::ParamError::OutOfRange {
                 name,
                 min,
@@ -53,6 +54,8 @@ impl ParamMirror {
                 unit,
                 ..
             } => format!("{name}: {value} outside {min} to {max} {unit}"),
+            // The rule names both parameters and fits a STATUSTEXT.
+            crate::ParamError::Combination { rule, .. } => rule.text.to_string(),
             other => other.to_string(),
         })
     }
@@ -101,5 +104,16 @@ mod tests {
         );
         assert!(why.len() <= 50, "fits a STATUSTEXT: {why}");
         assert!(mirror.check(P::LOOP_HZ, 100.0).is_ok());
+    }
+
+    #[test]
+    fn a_refused_combination_names_both_parameters_and_the_rule() {
+        // PARAM_SET MPC_LPF_HZ = 50 at LOOP_HZ = 100: each in range, together a pole at -1.
+        let mut values = Params::default();
+        values.set(P::LOOP_HZ, 100.0).unwrap();
+        let mirror = ParamMirror::new(values);
+        let why = mirror.check(P::MPC_LPF_HZ, 50.0).unwrap_err();
+        assert_eq!(why, "MPC_LPF_HZ must be at most LOOP_HZ / 4");
+        assert_eq!(mirror.values().get(P::MPC_LPF_HZ), 1.0, "nothing changed");
     }
 }
