@@ -4,6 +4,11 @@
 //! The trackball rides on the ball and counts its surface's motion relative to the body,
 //! `r (phi - theta)`; the ball's position is `r phi`, so `pos = counts / cpm + r theta` and
 //! `pos' = d(counts) / cpm / dt + r theta'`.
+//!
+//! A change of the counts that would move the ball surface faster than `max_speed` within one
+//! frame is no motion the ball made (a counter that glitched, or a board that rebooted and
+//! counts from zero): it is flagged ([`Conditioner::jumped`]) and taken as no motion, so the
+//! controllers never see it as a step of the position.
 
 use hal::{Plane, SensorFrame};
 
@@ -16,6 +21,9 @@ pub struct ConditioningSettings {
     pub ball_radius: f64,
     /// Trackball counts per metre.
     pub counts_per_metre: f64,
+    /// The fastest the ball surface can move under the trackball, m/s: a faster change of the
+    /// counts within one frame is a glitch.
+    pub max_speed: f64,
     /// Level offsets per plane, rad.
     pub tilt_offset: [f64; 2],
     /// Remove the gyro bias measured before arming.
@@ -39,6 +47,8 @@ pub struct Conditioner {
     bias: [f64; 2],
     counts: [i64; 2],
     last_raw: Option<[i32; 2]>,
+    jumped: [bool; 2],
+    jumps: u64,
     origin: [f64; 2],
     filters: [[LowPass; 3]; 2],
     states: PlanarStates,
@@ -57,9 +67,16 @@ impl Conditioner {
         calibrating: bool,
     ) -> PlanarStates {
         let mut delta = [0i64; 2];
+        self.jumped = [false; 2];
         if let Some(last) = self.last_raw {
+            let limit = s.max_speed * dt * s.counts_per_metre;
             for i in 0..2 {
                 delta[i] = i64::from(frame.trackball[i].wrapping_sub(last[i]));
+                if delta[i].unsigned_abs() as f64 > limit.max(1.0) {
+                    self.jumped[i] = true;
+                    self.jumps += 1;
+                    delta[i] = 0;
+                }
             }
         }
         self.last_raw = Some(frame.trackball);
@@ -104,6 +121,16 @@ impl Conditioner {
     /// Disarming: the gyro bias is learnt afresh.
     pub fn disarm(&mut self) {
         self.bias_samples = 0;
+    }
+
+    /// Which planes' trackball reading jumped in the last frame (taken as no motion).
+    pub fn jumped(&self) -> [bool; 2] {
+        self.jumped
+    }
+
+    /// Trackball readings that jumped, both planes, since the start.
+    pub fn jumps(&self) -> u64 {
+        self.jumps
     }
 
     /// The gyro bias in use, rad/s.

@@ -437,10 +437,11 @@ fn main() -> Result<()> {
             write_report(&report_data, report.as_ref())?;
             let stats = board.stats();
             println!(
-                "  link: {} frames, {} bad frames, {} bytes skipped",
+                "  link: {} frames, {} bad frames, {} bytes skipped, {} sensor frames from another sender ignored",
                 stats.frames,
                 stats.bad_frames(),
-                stats.skipped_bytes
+                stats.skipped_bytes,
+                stats.foreign
             );
             if let Some(path) = &save_model {
                 save_model_file(path, core.params(), &summary.identifications)?;

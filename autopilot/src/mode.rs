@@ -131,6 +131,12 @@ pub enum FailsafeKind {
     GcsLost,
     /// A ground station commanded flight termination.
     Terminated,
+    /// The board's clock went back (a board that rebooted).
+    ClockBack,
+    /// The board's clock jumped forward by more than `FS_CLK_JUMP` frames.
+    ClockJump,
+    /// A trackball reading moved the ball faster than `TRK_MAX_SPEED` within one frame.
+    TrackballJump,
 }
 
 impl FailsafeKind {
@@ -143,6 +149,9 @@ impl FailsafeKind {
             FailsafeKind::NonFiniteOutput => "non_finite_output",
             FailsafeKind::GcsLost => "gcs_lost",
             FailsafeKind::Terminated => "terminated",
+            FailsafeKind::ClockBack => "clock_back",
+            FailsafeKind::ClockJump => "clock_jump",
+            FailsafeKind::TrackballJump => "trackball_jump",
         }
     }
 }

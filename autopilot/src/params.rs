@@ -86,6 +86,7 @@ declare_params! {
     BALL_RADIUS = "BALL_RADIUS", "m", [0.01, 1.0], 0.1085, "Radius of the ball.";
     WHEEL_LAT_DEG = "WHEEL_LAT_DEG", "deg", [5.0, 85.0], 45.0, "Latitude at which the omniwheels touch the ball (the paper's alpha): the motor distribution matrix. Set only while disarmed.";
     TRK_CPI = "TRK_CPI", "counts/in", [10.0, 50000.0], 400.0, "Trackball resolution.";
+    TRK_MAX_SPEED = "TRK_MAX_SPEED", "m/s", [0.1, 100.0], 5.0, "Trackball motion faster than this within one frame is a glitch (a counter that jumped or was reset): flagged, taken as no motion.";
     CAL_TILT_X = "CAL_TILT_X", "deg", [-10.0, 10.0], 0.0, "Tilt x offset subtracted from the IMU (level calibration).";
     CAL_TILT_Y = "CAL_TILT_Y", "deg", [-10.0, 10.0], 0.0, "Tilt y offset subtracted from the IMU (level calibration).";
     CAL_GYRO = "CAL_GYRO", "bool", [0.0, 1.0], 1.0, "Remove the gyro bias measured while held still before arming.";
@@ -158,6 +159,8 @@ declare_params! {
     FS_NAN_TICKS = "FS_NAN_TICKS", "ticks", [1.0, 10000.0], 20.0, "Consecutive non-finite inputs before disarming.";
     FS_GCS_TO = "FS_GCS_TO", "s", [0.0, 600.0], 0.0, "Ground-station heartbeat missing this long (once one was seen) while armed: FS_GCS_ACT (0: off).";
     FS_GCS_ACT = "FS_GCS_ACT", "enum", [0.0, 2.0], 1.0, "Ground-station loss action: 0 report only, 1 hold (LQR if a model is accepted, else BALANCE), 2 disarm.";
+    FS_CLK_JUMP = "FS_CLK_JUMP", "frames", [2.0, 10000.0], 10.0, "A board clock that steps forward by more than this many frame periods, or goes back, is a clock fault (vehicle time then advances by one period).";
+    FS_CLK_ACT = "FS_CLK_ACT", "enum", [0.0, 2.0], 1.0, "Board clock fault action while armed: 0 report only, 1 hold (LQR if a model is accepted, else BALANCE), 2 disarm.";
     // Missions and gotos from a ground station.
     MIS_SPEED = "MIS_SPEED", "m/s", [0.01, 2.0], 0.1, "Speed of mission legs and gotos (until a DO_CHANGE_SPEED).";
     MIS_ACC_RAD = "MIS_ACC_RAD", "m", [0.005, 5.0], 0.05, "A waypoint counts as reached within this distance (NAV_WAYPOINT param2 overrides it).";

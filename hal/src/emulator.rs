@@ -10,7 +10,7 @@ use link::{FrameReader, FrameStats, FrameWriter, Transport};
 
 use crate::dialect::MavMessage;
 use crate::wire::{self, BOARD_COMPONENT, SYSTEM_ID};
-use crate::{LatencyHistogram, MotorCommand, Plane, Plant};
+use crate::{FrameFaults, LatencyHistogram, MotorCommand, Plane, Plant};
 
 /// How the emulator keeps time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,6 +55,7 @@ pub struct Emulator {
     pacing: Pacing,
     report: EmulatorReport,
     released_at_us: Option<u64>,
+    faults: FrameFaults,
 }
 
 fn peer_absent(err: &io::Error) -> bool {
@@ -77,7 +78,14 @@ impl Emulator {
             pacing,
             report: EmulatorReport::default(),
             released_at_us: None,
+            faults: FrameFaults::none(),
         }
+    }
+
+    /// Puts faults into the frames it sends (a clock that goes back, counts that jump), at
+    /// times of the plant's clock.
+    pub fn set_faults(&mut self, faults: FrameFaults) {
+        self.faults = faults;
     }
 
     /// The plant (for truth after a run).
@@ -88,7 +96,8 @@ impl Emulator {
     /// Sends the plant's frame; whether it went out.
     fn send_frame(&mut self) -> bool {
         self.watch_tilt();
-        let frame = self.plant.frame();
+        let mut frame = self.plant.frame();
+        self.faults.apply(&mut frame);
         let bytes = self.writer.encode(&wire::sensor_message(&frame));
         match self.transport.send(bytes) {
             Ok(()) => {

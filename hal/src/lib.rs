@@ -8,6 +8,7 @@
 mod board;
 pub mod dialect;
 pub mod emulator;
+pub mod faults;
 mod frame;
 pub mod kinematics;
 mod latency;
@@ -18,6 +19,7 @@ pub mod wire;
 
 pub use board::{Board, BoardError};
 pub use emulator::{Emulator, EmulatorReport, Pacing};
+pub use faults::FrameFaults;
 pub use frame::{MotorCommand, Plane, SensorFrame, SensorStatus};
 pub use kinematics::{Kinematics, PlanarCommand};
 pub use latency::LatencyHistogram;

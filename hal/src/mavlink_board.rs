@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use link::{FrameReader, FrameStats, FrameWriter, Transport};
 
 use crate::dialect::MavMessage;
-use crate::wire::{self, AUTOPILOT_COMPONENT, SYSTEM_ID};
+use crate::wire::{self, AUTOPILOT_COMPONENT, BOARD_COMPONENT, SYSTEM_ID};
 use crate::{Board, BoardError, MotorCommand, SensorFrame};
 
 /// A board reached over serial or UDP in the HAL dialect.
@@ -15,6 +15,7 @@ pub struct MavlinkBoard {
     writer: FrameWriter,
     timeout: Duration,
     last_heartbeat: Option<Instant>,
+    foreign: u64,
 }
 
 impl MavlinkBoard {
@@ -26,6 +27,7 @@ impl MavlinkBoard {
             writer: FrameWriter::new(SYSTEM_ID, AUTOPILOT_COMPONENT),
             timeout,
             last_heartbeat: None,
+            foreign: 0,
         }
     }
 
@@ -37,9 +39,13 @@ impl MavlinkBoard {
         Ok(Self::new(link::open(address)?, timeout))
     }
 
-    /// What the reader has counted, bad frames included.
+    /// What the reader has counted, bad frames included, with the sensor messages ignored
+    /// for their sender in [`FrameStats::foreign`].
     pub fn stats(&self) -> FrameStats {
-        self.reader.stats()
+        FrameStats {
+            foreign: self.foreign,
+            ..self.reader.stats()
+        }
     }
 
     fn announce(&mut self) -> Result<(), BoardError> {
@@ -62,6 +68,14 @@ impl Board for MavlinkBoard {
         loop {
             while let Some(received) = self.reader.next_message() {
                 if let MavMessage::BALLBOT_SENSOR(data) = received.message {
+                    // Only the microcontroller's own frames steer the motors: a sensor message
+                    // from another system or component (a second board on a shared radio, a
+                    // tool replaying a log) is ignored and counted.
+                    let h = received.header;
+                    if h.system_id != u32::from(SYSTEM_ID) || h.component_id != BOARD_COMPONENT {
+                        self.foreign += 1;
+                        continue;
+                    }
                     return Ok(wire::sensor_frame(&data));
                 }
             }
@@ -87,6 +101,51 @@ impl Board for MavlinkBoard {
     }
 
     fn link_stats(&self) -> Option<FrameStats> {
-        Some(self.reader.stats())
+        Some(self.stats())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::BOARD_COMPONENT;
+    use link::{Address, UdpMode, UdpTransport};
+
+    fn udp(mode: UdpMode, port: u16) -> UdpTransport {
+        UdpTransport::open(&Address::Udp {
+            mode,
+            host: "127.0.0.1".into(),
+            port,
+        })
+        .expect("a UDP socket")
+    }
+
+    #[test]
+    fn a_sensor_frame_from_another_system_or_component_is_ignored_and_counted() {
+        let ours = udp(UdpMode::In, 0);
+        let port = ours.local_addr().unwrap().port();
+        let mut theirs = udp(UdpMode::Out, port);
+        let mut board = MavlinkBoard::new(Box::new(ours), Duration::from_secs(5));
+        // Another robot's board, our autopilot's own id, then our board.
+        for (system, component, t) in [
+            (2, BOARD_COMPONENT, 1),
+            (SYSTEM_ID, AUTOPILOT_COMPONENT, 2),
+            (SYSTEM_ID, BOARD_COMPONENT, 3),
+        ] {
+            let frame = SensorFrame {
+                time_us: t,
+                ..SensorFrame::default()
+            };
+            let mut writer = FrameWriter::new(system, component);
+            theirs
+                .send(writer.encode(&wire::sensor_message(&frame)))
+                .unwrap();
+        }
+        // read_frame waits at most its 5 s timeout: the test cannot hang.
+        let frame = board.read_frame().expect("our board's frame");
+        assert_eq!(frame.time_us, 3, "the foreign frames were not taken");
+        assert_eq!(board.stats().foreign, 2);
+        assert_eq!(board.link_stats().unwrap().foreign, 2);
+        assert_eq!(board.stats().bad_frames(), 0, "not corruption");
     }
 }

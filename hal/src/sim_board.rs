@@ -1,12 +1,13 @@
 //! The in-process simulated board: the plant in lockstep with the autopilot.
 
-use crate::{Board, BoardError, MotorCommand, Plant, SensorFrame};
+use crate::{Board, BoardError, FrameFaults, MotorCommand, Plant, SensorFrame};
 
 /// A plant behind the [`Board`] trait. Reading a frame after writing a command steps the plant
 /// one frame period, so the autopilot and the plant advance together at any speed.
 pub struct SimBoard {
     plant: Plant,
     started: bool,
+    faults: FrameFaults,
 }
 
 impl SimBoard {
@@ -15,7 +16,13 @@ impl SimBoard {
         Self {
             plant,
             started: false,
+            faults: FrameFaults::none(),
         }
+    }
+
+    /// Puts faults into the frames from now on (a clock that goes back, counts that jump).
+    pub fn set_faults(&mut self, faults: FrameFaults) {
+        self.faults = faults;
     }
 
     /// The plant, for scenarios that push it.
@@ -32,7 +39,9 @@ impl Board for SimBoard {
             self.plant.step();
         }
         self.started = true;
-        Ok(self.plant.frame())
+        let mut frame = self.plant.frame();
+        self.faults.apply(&mut frame);
+        Ok(frame)
     }
 
     fn write_command(&mut self, command: &MotorCommand) -> Result<(), BoardError> {

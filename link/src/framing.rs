@@ -40,6 +40,9 @@ pub struct FrameStats {
     /// Signed frames dropped for a wrong signature or a replayed or too old timestamp.
     /// because no key was set... (never: without a key signed frames pass as unchecked).
     pub bad_signature: u64,
+    /// Good frames from a sender its reader's user does not take them from (counted by that
+    /// user: the reader knows no ids).
+    pub foreign: u64,
 }
 
 impl FrameStats {

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use autopilot::runtime::{RunConfig, RunSummary, Scheduled, Speed, install_model, run};
 use autopilot::{Command, Core, Mode, ModelSource, Params, PlanarModel};
-use hal::{Board, Emulator, EmulatorReport, MavlinkBoard, Pacing, Plant, PlantParams};
+use hal::{Board, Emulator, EmulatorReport, FrameFaults, MavlinkBoard, Pacing, Plant, PlantParams};
 use link::SerialTransport;
 
 /// Both ends of a real pseudo-terminal pair: (the microcontroller's end, the autopilot's end).
@@ -78,10 +78,21 @@ pub struct EmulatorThread {
 impl EmulatorThread {
     /// Starts the emulator of `plant` on its end of a link.
     pub fn start(plant: Plant, transport: SerialTransport, pacing: Pacing) -> Self {
+        Self::with_faults(plant, transport, pacing, FrameFaults::none())
+    }
+
+    /// Starts the emulator of `plant` with faults in its frames.
+    pub fn with_faults(
+        plant: Plant,
+        transport: SerialTransport,
+        pacing: Pacing,
+        faults: FrameFaults,
+    ) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let handle = std::thread::spawn(move || {
             let mut emulator = Emulator::new(plant, Box::new(transport), pacing);
+            emulator.set_faults(faults);
             let report = emulator.run(&flag, None).expect("the emulator runs");
             (report, emulator.plant().clone())
         });
@@ -101,13 +112,24 @@ pub fn run_over_pty(
     core: &mut Core,
     config: &RunConfig,
 ) -> (RunSummary, EmulatorReport, Plant) {
+    run_over_pty_with_faults(plant, core, config, FrameFaults::none())
+}
+
+/// [`run_over_pty`] with faults in the emulator's frames.
+pub fn run_over_pty_with_faults(
+    plant: Plant,
+    core: &mut Core,
+    config: &RunConfig,
+    faults: FrameFaults,
+) -> (RunSummary, EmulatorReport, Plant) {
     let (board_end, autopilot_end) = pty_pair();
-    let emulator = EmulatorThread::start(
+    let emulator = EmulatorThread::with_faults(
         plant,
         board_end,
         Pacing::Lockstep {
             stall: Duration::from_millis(50),
         },
+        faults,
     );
     let mut board = MavlinkBoard::new(Box::new(autopilot_end), Duration::from_millis(500));
     let summary = run(&mut board, core, config, None, |_, _| {}).expect("the run");

@@ -4,6 +4,10 @@
 //! gains, `dt` checks, resets on arm and disarm, the commander and the failsafes; the control
 //! laws themselves are the plain structs of [`crate::control`].
 
+mod clock;
+
+pub use clock::{ClockStep, VehicleClock};
+
 use hal::{Kinematics, MotorCommand, PlanarCommand, Plane, SensorFrame, SensorStatus};
 
 use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
@@ -26,10 +30,11 @@ struct Gains {
     u_max: f64,
     arm_tilt: f64,
     fs_tilt: f64,
-    hal_timeout_us: u64,
     nan_ticks: u32,
     gcs_timeout_us: u64,
     gcs_action: u32,
+    clock_jump_us: u64,
+    clock_action: u32,
     period: f64,
     id_alpha: f64,
     id_planes: [bool; 2],
@@ -54,6 +59,7 @@ impl Gains {
             conditioning: ConditioningSettings {
                 ball_radius: p.get(P::BALL_RADIUS),
                 counts_per_metre: p.get(P::TRK_CPI) / 0.0254,
+                max_speed: p.get(P::TRK_MAX_SPEED),
                 tilt_offset: [
                     p.get(P::CAL_TILT_X).to_radians(),
                     p.get(P::CAL_TILT_Y).to_radians(),
@@ -76,10 +82,11 @@ impl Gains {
             u_max: p.get(P::BAL_U_MAX),
             arm_tilt: p.get(P::ARM_TILT_DEG).to_radians(),
             fs_tilt: p.get(P::FS_TILT_DEG).to_radians(),
-            hal_timeout_us: (p.get(P::FS_HAL_TO_MS) * 1000.0) as u64,
             nan_ticks: p.get(P::FS_NAN_TICKS) as u32,
             gcs_timeout_us: (p.get(P::FS_GCS_TO) * 1e6) as u64,
             gcs_action: p.get(P::FS_GCS_ACT).round() as u32,
+            clock_jump_us: (p.get(P::FS_CLK_JUMP) * 1e6 / p.get(P::LOOP_HZ)).round() as u64,
+            clock_action: p.get(P::FS_CLK_ACT).round() as u32,
             period: p.loop_period(),
             id_alpha: p.get(P::ID_ALPHA),
             id_planes: {
@@ -153,6 +160,21 @@ pub struct Excitation {
     pub length: f64,
 }
 
+/// Faults of the board's frames the core has seen since it started.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct BoardFaults {
+    /// Frames whose board clock went back.
+    pub clock_back: u64,
+    /// Frames whose board clock jumped forward past `FS_CLK_JUMP` frames.
+    pub clock_jump: u64,
+    /// Trackball readings (per plane) that jumped past `TRK_MAX_SPEED`, taken as no motion.
+    pub trackball_jump: u64,
+}
+
+/// Faults of one kind within this many frames of the last are counted but not reported again
+/// (a board that keeps failing must not flood the events).
+const FAULT_QUIET_FRAMES: u32 = 200;
+
 /// The result of a tick.
 #[derive(Debug, Clone, Copy)]
 pub struct TickOutput {
@@ -177,7 +199,9 @@ pub struct Core {
     yaw: YawDamper,
     mode: Mode,
     armed: bool,
-    last_time_us: Option<u64>,
+    clock: VehicleClock,
+    faults: BoardFaults,
+    frames_since_fault: [u32; 2],
     bad_inputs: u32,
     position_ref: [f64; 2],
     last_states: PlanarStates,
@@ -187,6 +211,15 @@ pub struct Core {
     tracking: Tracker,
     gcs_last_us: Option<u64>,
     gcs_lost: bool,
+}
+
+/// A failsafe action parameter (`FS_GCS_ACT`, `FS_CLK_ACT`): 0 report, 1 hold, 2 disarm.
+fn configured_action(code: u32) -> FailsafeAction {
+    match code {
+        0 => FailsafeAction::Report,
+        1 => FailsafeAction::Hold,
+        _ => FailsafeAction::Disarm,
+    }
 }
 
 fn finite_frame(frame: &SensorFrame) -> bool {
@@ -212,7 +245,9 @@ impl Core {
             yaw: YawDamper,
             mode: Mode::Idle,
             armed: false,
-            last_time_us: None,
+            clock: VehicleClock::default(),
+            faults: BoardFaults::default(),
+            frames_since_fault: [u32::MAX; 2],
             bad_inputs: 0,
             position_ref: [0.0; 2],
             last_states: [[0.0; 4]; 2],
@@ -544,12 +579,13 @@ impl Core {
             return;
         }
         self.gcs_lost = true;
-        let action = match g.gcs_action {
-            0 => FailsafeAction::Report,
-            1 => FailsafeAction::Hold,
-            _ => FailsafeAction::Disarm,
-        };
+        let action = configured_action(g.gcs_action);
         events.push(Event::Failsafe(FailsafeKind::GcsLost, action));
+        self.fail_safe(action, events);
+    }
+
+    /// Carries out a configured failsafe action (report, hold, disarm).
+    fn fail_safe(&mut self, action: FailsafeAction, events: &mut Events) {
         match action {
             FailsafeAction::Hold if self.mode != Mode::Fallen => {
                 let hold = if self.model_accepted() {
@@ -564,6 +600,49 @@ impl Core {
         }
     }
 
+    /// A fault of the board's frames: counted, reported unless one of its kind was within
+    /// [`FAULT_QUIET_FRAMES`]; armed, a failsafe with the configured action (`FS_CLK_ACT` for
+    /// the clock), else reported only.
+    fn board_fault(&mut self, kind: FailsafeKind, events: &mut Events) {
+        let (slot, action) = match kind {
+            FailsafeKind::TrackballJump => (1, FailsafeAction::Report),
+            _ => (0, configured_action(self.gains.clock_action)),
+        };
+        let quiet = self.frames_since_fault[slot] < FAULT_QUIET_FRAMES;
+        self.frames_since_fault[slot] = 0;
+        if quiet {
+            return;
+        }
+        let action = if self.armed {
+            action
+        } else {
+            FailsafeAction::Report
+        };
+        events.push(Event::Failsafe(kind, action));
+        self.fail_safe(action, events);
+    }
+
+    /// The faults of the board's frames seen so far.
+    pub fn board_faults(&self) -> BoardFaults {
+        BoardFaults {
+            trackball_jump: self.conditioner.jumps(),
+            ..self.faults
+        }
+    }
+
+    /// The vehicle time a frame would get (see [`VehicleClock`]), us, without taking it: the
+    /// runtime's clock for the schedule and the run's duration.
+    pub fn vehicle_time_us(&self, frame: &SensorFrame) -> u64 {
+        let g = &self.gains;
+        self.clock
+            .peek(
+                frame.time_us,
+                (g.period * 1e6).round() as u64,
+                g.clock_jump_us,
+            )
+            .0
+    }
+
     /// Sensor frames stopped: motors stop and the core disarms. Returns the stop command.
     pub fn frames_lost(&mut self, time_us: u64) -> (MotorCommand, Events) {
         let mut events = Events::default();
@@ -574,7 +653,7 @@ impl Core {
             ));
             self.disarm(&mut events);
         }
-        self.last_time_us = None;
+        self.clock.frames_lost();
         (MotorCommand::stop(time_us), events)
     }
 
@@ -593,21 +672,34 @@ impl Core {
     ) -> TickOutput {
         let mut events = Events::default();
         let g = self.gains;
-        let dt = match self.last_time_us {
-            Some(last) if frame.time_us > last => {
-                let gap = frame.time_us - last;
-                if gap > g.hal_timeout_us && self.armed {
-                    events.push(Event::Failsafe(
-                        FailsafeKind::HalTimeout,
-                        FailsafeAction::Disarm,
-                    ));
-                    self.disarm(&mut events);
-                }
-                (gap as f64 * 1e-6).clamp(0.25 * g.period, 2.0 * g.period)
-            }
-            _ => g.period,
+        // Everything below runs on vehicle time; the motor command answers the board's time.
+        let board_us = frame.time_us;
+        let (vehicle_us, step) =
+            self.clock
+                .take(board_us, (g.period * 1e6).round() as u64, g.clock_jump_us);
+        let frame = &SensorFrame {
+            time_us: vehicle_us,
+            ..*frame
         };
-        self.last_time_us = Some(frame.time_us);
+        for count in &mut self.frames_since_fault {
+            *count = count.saturating_add(1);
+        }
+        let dt = match step {
+            ClockStep::Steady { step_us } => {
+                (step_us as f64 * 1e-6).clamp(0.25 * g.period, 2.0 * g.period)
+            }
+            ClockStep::Back { .. } => {
+                self.faults.clock_back += 1;
+                self.board_fault(FailsafeKind::ClockBack, &mut events);
+                g.period
+            }
+            ClockStep::Jump { .. } => {
+                self.faults.clock_jump += 1;
+                self.board_fault(FailsafeKind::ClockJump, &mut events);
+                g.period
+            }
+            ClockStep::First | ClockStep::Repeated | ClockStep::Resumed => g.period,
+        };
 
         if !finite_frame(frame) {
             self.bad_inputs += 1;
@@ -636,7 +728,7 @@ impl Core {
             }
             // The controllers keep their state; the motors get zero speed this tick.
             let motor = MotorCommand {
-                time_us: frame.time_us,
+                time_us: board_us,
                 step_rate: [0.0; 3],
                 enable: self.armed && self.mode != Mode::Fallen,
             };
@@ -652,6 +744,9 @@ impl Core {
             .conditioner
             .update(&g.conditioning, frame, dt, !self.armed);
         self.last_states = states;
+        if self.conditioner.jumped().contains(&true) {
+            self.board_fault(FailsafeKind::TrackballJump, &mut events);
+        }
         for (i, command) in commands.iter().enumerate() {
             let outcome = self.handle(*command, frame, &mut events);
             if let Some(slot) = outcomes.get_mut(i) {
@@ -743,7 +838,7 @@ impl Core {
         };
         TickOutput {
             motor: MotorCommand {
-                time_us: frame.time_us,
+                time_us: board_us,
                 step_rate,
                 enable,
             },
@@ -806,5 +901,7 @@ impl Core {
     }
 }
 
+#[cfg(test)]
+mod fault_tests;
 #[cfg(test)]
 mod tests;

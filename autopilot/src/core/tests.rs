@@ -448,19 +448,21 @@ fn terminate_latches_fallen_with_the_motors_off() {
 }
 
 #[test]
-fn a_gap_in_the_frames_disarms() {
+fn a_gap_in_the_frames_past_fs_clk_jump_is_a_clock_jump() {
     // GIVEN a core balancing
     let mut rig = Rig::new().armed();
-    // WHEN the next frame comes 60 ms late (FS_HAL_TO_MS = 50)
+    // WHEN the next frame's clock is 60 ms on (FS_CLK_JUMP = 10 frames: 50 ms). Frames that
+    // really stop are the runtime's frame timeout (FS_HAL_TO_MS), which disarms.
     rig.frame.time_us += 60_000;
     let out = rig.idle(1);
-    // THEN disarmed, motors off
+    // THEN the clock failsafe with FS_CLK_ACT (hold: BALANCE without a model), still armed
     assert_eq!(
         failsafes(&out),
-        [(FailsafeKind::HalTimeout, FailsafeAction::Disarm)]
+        [(FailsafeKind::ClockJump, FailsafeAction::Hold)]
     );
-    assert!(!rig.core.armed());
-    assert!(!out[0].motor.enable);
+    assert!(rig.core.armed());
+    assert!(out[0].motor.enable);
+    assert_eq!(out[0].telemetry.dt, 0.005, "the nominal period");
 }
 
 #[test]

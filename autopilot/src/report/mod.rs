@@ -174,6 +174,9 @@ pub struct Report {
     pub refusals: Vec<RefusalReport>,
     /// Frames that did not arrive in time.
     pub frame_timeouts: u64,
+    /// Faults of the board's frames: its clock going back or jumping, trackball readings that
+    /// jumped.
+    pub board_faults: crate::core::BoardFaults,
     /// Telemetry samples the run's clients were too slow to take.
     pub hub_dropped: u64,
     /// What each ground-station link counted (frames, bad frames, unsigned frames dropped).
@@ -193,6 +196,7 @@ impl Report {
         plant: &str,
     ) -> Self {
         let mut report = Self::from_summary(summary, seed, mission, plant);
+        report.board_faults = core.board_faults();
         for plane in hal::Plane::BOTH {
             if let Some(design) = core.lqr(plane) {
                 report
@@ -254,6 +258,7 @@ impl Report {
                 })
                 .collect(),
             frame_timeouts: summary.frame_timeouts,
+            board_faults: Default::default(),
             hub_dropped: summary.hub_dropped,
             gcs: Vec::new(),
             log: None,
@@ -352,6 +357,14 @@ impl Report {
             out.push_str(&format!(
                 "  failsafe at {:.2} s: {} -> {}\n",
                 f.t, f.kind, f.action
+            ));
+        }
+        let f = &self.board_faults;
+        if f.clock_back + f.clock_jump + f.trackball_jump > 0 {
+            out.push_str(&format!(
+                "  board faults: clock back {} times, jumped {} times; {} trackball readings \
+                 jumped (taken as no motion)\n",
+                f.clock_back, f.clock_jump, f.trackball_jump
             ));
         }
         if self.hub_dropped > 0 {

@@ -176,7 +176,7 @@ fn publish_tick(
     let Some(hub) = hub else {
         return;
     };
-    publish_events(Some(hub), frame.time_us, &out.events);
+    publish_events(Some(hub), out.telemetry.time_us, &out.events);
     hub.publish(&Sample::Tick(TickSample {
         telemetry: out.telemetry,
         sensors: frame.status,
@@ -262,10 +262,12 @@ fn interrupted(config: &RunConfig) -> bool {
         .is_some_and(|flag| flag.load(std::sync::atomic::Ordering::Relaxed))
 }
 
-/// Vehicle time of a frame: seconds since the first one (a board clock that went back counts
-/// as no time passed, never as a panic or a wrap).
-fn vehicle_time(frame: &SensorFrame, first: u64) -> f64 {
-    frame.time_us.saturating_sub(first) as f64 * 1e-6
+/// Vehicle time of a frame, s since the first one: the core's vehicle clock
+/// ([`Core::vehicle_time_us`]), which never goes back and advances by one frame period when the
+/// board's clock goes back or jumps, so a jump never makes the whole schedule due at once.
+fn vehicle_time(core: &Core, frame: &SensorFrame, first: &mut Option<u64>) -> f64 {
+    let now = core.vehicle_time_us(frame);
+    now.saturating_sub(*first.get_or_insert(now)) as f64 * 1e-6
 }
 
 /// Runs until the duration is reached, the run is interrupted or (SITL) the body falls. With a
@@ -327,9 +329,8 @@ pub fn run(
             Err(e) => return Err(e),
         };
         silence.frame();
-        let start = *first_time.get_or_insert(frame.time_us);
         last_time = frame.time_us;
-        let t = vehicle_time(&frame, start);
+        let t = vehicle_time(core, &frame, &mut first_time);
         sim_seconds = t;
         was_interrupted = interrupted(config);
         if t > config.duration + 1e-9 || was_interrupted {

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use hal::{Emulator, Pacing, Plant, PlantParams};
+use hal::{Emulator, FrameFaults, Pacing, Plant, PlantParams};
 use link::{Address, SerialTransport, Transport, UdpTransport};
 use serialport::SerialPort;
 
@@ -36,6 +36,18 @@ struct Cli {
     /// Stop after this many seconds of simulated time.
     #[arg(long, value_parser = seconds)]
     duration: Option<f64>,
+    /// Put a fault into the frames (repeatable): `clock:AT_S:SHIFT_MS` shifts the board's
+    /// clock from AT_S seconds on (negative: back, as a reboot does),
+    /// `trackball:AT_S:COUNTS_X:COUNTS_Y` offsets the trackball counts.
+    #[arg(long = "fault", value_parser = fault)]
+    faults: Vec<FrameFaults>,
+}
+
+/// One fault, as [`FrameFaults::add_spec`] reads it.
+fn fault(text: &str) -> std::result::Result<FrameFaults, String> {
+    let mut faults = FrameFaults::none();
+    faults.add_spec(text)?;
+    Ok(faults)
 }
 
 /// A positive, finite number of seconds.
@@ -87,6 +99,12 @@ fn main() -> Result<()> {
         Pacing::RealTime
     };
     let mut emulator = Emulator::new(plant, transport, pacing);
+    let mut faults = FrameFaults::none();
+    for f in cli.faults {
+        faults.clock.extend(f.clock);
+        faults.trackball.extend(f.trackball);
+    }
+    emulator.set_faults(faults);
     let stop = Arc::new(AtomicBool::new(false));
     let report = emulator.run(&stop, frames)?;
     eprintln!(
