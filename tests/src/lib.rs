@@ -1,5 +1,7 @@
 //! Shared fixtures for the workspace's integration tests.
 
+pub mod fuzz;
+
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;

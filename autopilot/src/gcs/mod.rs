@@ -15,8 +15,10 @@ use std::thread::JoinHandle;
 
 use link::{Address, LinkError, SigningKey};
 
+pub use commands::{Context, Plan, plan};
 pub use endpoint::{EndpointConfig, LinkReport};
 pub use mission::{MissionPath, mission_path};
+pub use params::ParamMirror;
 pub use vehicle::{COMPONENT_ID, SYSTEM_ID};
 
 use crate::Params;
