@@ -430,8 +430,9 @@ impl Inputs {
         bytes
     }
 
-    /// JSON that looks like an experiment file (or is made of bytes).
-    pub fn experiment(&mut self, valid: &str) -> Vec<u8> {
+    /// A valid file (an experiment's JSON, a plant's TOML) mutated: bytes changed, inserted or
+    /// removed, a number replaced by another, or cut short.
+    pub fn mutated_text(&mut self, valid: &str) -> Vec<u8> {
         let mut bytes = valid.as_bytes().to_vec();
         if self.rng.random_bool(0.5) {
             self.mutate(&mut bytes);

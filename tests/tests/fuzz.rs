@@ -118,27 +118,14 @@ fn the_parameter_and_plant_parsers_take_any_text() {
         |i| i.toml(&names),
         fuzz::params_file,
     );
-    let plant_keys = [
-        "[ball]",
-        "radius",
-        "mass",
-        "[body]",
-        "com_height",
-        "[wheel]",
-        "latitude_deg",
-        "[sensors]",
-        "tilt_noise_deg",
-        "[sim]",
-        "frame_hz",
-        "rk4_hz",
-        "[servo]",
-        "tau",
-    ];
+    // A plant file names every value: the shipped one, mutated.
+    let plant = include_str!("../../hal/plants/default.toml");
+    hal::PlantParams::from_toml(plant, "default").expect("the seed input is valid");
     fuzz_loop(
         "plant file",
         7,
-        100_000,
-        |i| i.toml(&plant_keys),
+        50_000,
+        |i| i.mutated_text(plant),
         fuzz::plant_file,
     );
 }
@@ -174,7 +161,7 @@ fn the_experiment_parser_takes_any_text() {
         "experiment file",
         8,
         5_000,
-        |i| i.experiment(&valid),
+        |i| i.mutated_text(&valid),
         fuzz::experiment_file,
     );
 }
