@@ -95,6 +95,17 @@ fn a_bad_params_file_is_refused_with_the_name_and_range() {
     let out = ballbot(&["params", "--params", path.to_str().unwrap()]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("NO_SUCH_PARAM"));
+    // Each value in range, together a Butterworth with a double pole at -1.
+    std::fs::write(&path, "LOOP_HZ = 100\nMPC_LPF_HZ = 50\n").unwrap();
+    let out = ballbot(&["params", "--params", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad-params.toml")
+            && err.contains("MPC_LPF_HZ = 50, LOOP_HZ = 100")
+            && err.contains("MPC_LPF_HZ must be at most LOOP_HZ / 4"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -355,6 +355,38 @@ impl Inputs {
         out
     }
 
+    /// Frames no reader may take: random bytes, or valid frames of the common dialect each with
+    /// one or two bits flipped after its start byte (the CRC catches every such error), so a
+    /// stream of them changes nothing but the counters. Returns the bytes and how many
+    /// corrupted frames they hold.
+    pub fn corrupted(&mut self) -> (Vec<u8>, u64) {
+        if self.rng.random_bool(0.2) {
+            return (self.random(300), 0);
+        }
+        let mut out = Vec::new();
+        let n = self.rng.random_range(1..=4);
+        for _ in 0..n {
+            let corpus = if self.rng.random_bool(0.5) {
+                &self.ours
+            } else {
+                &self.common
+            };
+            let mut frame = corpus[self.rng.random_range(0..corpus.len())].clone();
+            // One bit, or two different ones (the same bit twice would be no error).
+            let bits = 8 * (frame.len() - 1);
+            let first = self.rng.random_range(0..bits);
+            let mut flips = vec![first];
+            if self.rng.random_bool(0.5) {
+                flips.push((first + self.rng.random_range(1..bits)) % bits);
+            }
+            for bit in flips {
+                frame[1 + bit / 8] ^= 1 << (bit % 8);
+            }
+            out.extend_from_slice(&frame);
+        }
+        (out, n)
+    }
+
     fn mutate(&mut self, frame: &mut Vec<u8>) {
         for _ in 0..self.rng.random_range(1..=3) {
             if frame.is_empty() {
