@@ -7,6 +7,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use link::{FrameReader, FrameStats, FrameWriter, Transport};
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::dialect::MavMessage;
 use crate::wire::{self, BOARD_COMPONENT, SYSTEM_ID};
@@ -38,6 +40,8 @@ pub struct EmulatorReport {
     pub answer_latency: LatencyHistogram,
     /// Frames whose sending failed (a full pty buffer with nobody reading, say).
     pub send_failures: u64,
+    /// Noise bytes sent before the frames ([`Emulator::set_noise`]).
+    pub noise_bytes: u64,
     /// The reader's counters.
     pub link: FrameStats,
     /// Whether the body had fallen when the run ended.
@@ -56,6 +60,8 @@ pub struct Emulator {
     report: EmulatorReport,
     released_at_us: Option<u64>,
     faults: FrameFaults,
+    noise: Option<(usize, ChaCha8Rng)>,
+    frame_bytes: Vec<u8>,
 }
 
 fn peer_absent(err: &io::Error) -> bool {
@@ -79,7 +85,16 @@ impl Emulator {
             report: EmulatorReport::default(),
             released_at_us: None,
             faults: FrameFaults::none(),
+            noise: None,
+            frame_bytes: Vec::with_capacity(1024),
         }
+    }
+
+    /// Sends up to `bytes` of seeded noise before each frame (a noisy serial line): random
+    /// bytes, often with a false frame start declaring a long payload. In
+    /// [`EmulatorReport::noise_bytes`].
+    pub fn set_noise(&mut self, bytes: usize, seed: u64) {
+        self.noise = (bytes > 0).then(|| (bytes, ChaCha8Rng::seed_from_u64(seed)));
     }
 
     /// Puts faults into the frames it sends (a clock that goes back, counts that jump), at
@@ -98,8 +113,21 @@ impl Emulator {
         self.watch_tilt();
         let mut frame = self.plant.frame();
         self.faults.apply(&mut frame);
-        let bytes = self.writer.encode(&wire::sensor_message(&frame));
-        match self.transport.send(bytes) {
+        self.frame_bytes.clear();
+        if let Some((max, rng)) = &mut self.noise {
+            let n = rng.random_range(0..=*max);
+            let start = self.frame_bytes.len();
+            self.frame_bytes.resize(start + n, 0);
+            rng.fill_bytes(&mut self.frame_bytes[start..]);
+            if n >= 3 && rng.random_bool(0.5) {
+                // A false start declaring more bytes than the noise holds.
+                self.frame_bytes[start..start + 3].copy_from_slice(&[0xfd, 0xff, 0]);
+            }
+            self.report.noise_bytes += n as u64;
+        }
+        self.frame_bytes
+            .extend_from_slice(self.writer.encode(&wire::sensor_message(&frame)));
+        match self.transport.send(&self.frame_bytes) {
             Ok(()) => {
                 self.report.frames_sent += 1;
                 true

@@ -2,7 +2,10 @@
 //!
 //! The reader scans a byte stream for frames, checks each one's CRC against the dialect, and on
 //! a bad frame discards only its first byte, so that a frame starting inside the garbage is not
-//! lost. Every discarded byte and frame is counted: a link that loses frames must say so.
+//! lost. Every discarded byte and frame is counted: a link that loses frames must say so. A false
+//! start that declares more bytes than have come (a 0xFD in noise) does not hold back a whole
+//! frame already received behind it: on a lockstep link, where the board sends its next frame
+//! only once this one is answered, waiting would stall the link until its timeout.
 //!
 //! Both ends can sign (see [`crate::signing`]): a reader with a key checks every signature and
 //! passes on only valid frames and unsigned HEARTBEAT and RADIO_STATUS; a writer with a key
@@ -185,6 +188,33 @@ impl<M: Message> FrameReader<M> {
         }
     }
 
+    /// Where the first whole frame with a good CRC starts at or after `from`, if one has come.
+    fn whole_frame_after(&self, from: usize) -> Option<usize> {
+        let mut at = from;
+        while let Some(offset) = self.buf[at..self.end].iter().position(|b| *b == STX_V2) {
+            at += offset;
+            let frame = &self.buf[at..self.end];
+            if frame.len() >= HEADER_LEN && frame[2] & !FLAG_SIGNED == 0 {
+                let payload_len = usize::from(frame[1]);
+                let signature = if frame[2] & FLAG_SIGNED != 0 {
+                    SIGNATURE_LEN
+                } else {
+                    0
+                };
+                let crc_at = HEADER_LEN + payload_len;
+                if frame.len() >= crc_at + CRC_LEN + signature {
+                    let msgid = u32::from_le_bytes([frame[7], frame[8], frame[9], 0]);
+                    let expected = u16::from_le_bytes([frame[crc_at], frame[crc_at + 1]]);
+                    if calculate_crc(&frame[1..crc_at], M::extra_crc(msgid)) == expected {
+                        return Some(at);
+                    }
+                }
+            }
+            at += 1;
+        }
+        None
+    }
+
     fn compact(&mut self) {
         if self.start == self.end {
             self.start = 0;
@@ -221,6 +251,13 @@ impl<M: Message> FrameReader<M> {
             let signed = incompat & FLAG_SIGNED != 0;
             let total = HEADER_LEN + payload_len + CRC_LEN + if signed { SIGNATURE_LEN } else { 0 };
             if frame.len() < total {
+                if let Some(next) = self.whole_frame_after(self.start + 1) {
+                    // A false start: the whole frame behind it is taken now.
+                    self.stats.bad_crc += 1;
+                    self.stats.skipped_bytes += (next - self.start - 1) as u64;
+                    self.start = next;
+                    continue;
+                }
                 return None;
             }
             let msgid = u32::from_le_bytes([frame[7], frame[8], frame[9], 0]);

@@ -90,11 +90,21 @@ impl EmulatorThread {
         pacing: Pacing,
         faults: FrameFaults,
     ) -> Self {
+        Self::with_setup(plant, transport, pacing, move |e| e.set_faults(faults))
+    }
+
+    /// Starts the emulator of `plant`, set up by `setup` (faults, noise) first.
+    pub fn with_setup(
+        plant: Plant,
+        transport: SerialTransport,
+        pacing: Pacing,
+        setup: impl FnOnce(&mut Emulator) + Send + 'static,
+    ) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let handle = std::thread::spawn(move || {
             let mut emulator = Emulator::new(plant, Box::new(transport), pacing);
-            emulator.set_faults(faults);
+            setup(&mut emulator);
             let report = emulator.run(&flag, None).expect("the emulator runs");
             (report, emulator.plant().clone())
         });

@@ -1,6 +1,7 @@
-//! Fuzzed frames into the ground-station port of a running SITL: the control loop does not
-//! notice (the same motor commands bit for bit as a clean run with the same seed, the tick
-//! within its budget) and every bad frame is counted.
+//! Fuzzed frames into the ground-station port of a running SITL, and noise on the HAL link of a
+//! run against the emulated board: the control loop does not notice (the same motor commands
+//! bit for bit as a clean run with the same seed, the tick within its budget) and every bad
+//! frame is counted.
 //!
 //! GIVEN two seeded SITL runs holding in LQR with a TCP ground-station endpoint, WHEN a client
 //! streams corrupted frames (every message of the common dialect with a bit or two flipped,
@@ -17,7 +18,7 @@ use autopilot::Mode;
 use autopilot::gcs::{GcsOptions, GroundStations, LinkReport};
 use autopilot::hub::Hub;
 use autopilot::runtime::{RunSummary, Speed, run};
-use hal::SimBoard;
+use hal::{Board, MavlinkBoard, Pacing, SimBoard};
 use tests::fuzz::Inputs;
 use tests::{hold_in, lqr_core, plant_at, truth_model};
 
@@ -132,4 +133,58 @@ fn corrupted_frames_into_a_running_sitls_ground_station_port_change_nothing_and_
         link.frames - clean_link.frames <= sent.bytes / 10_000_000 + 5,
         "{link:?} for {sent:?}"
     );
+}
+
+/// A lockstep run over a pty against the emulator, which sends up to `noise` bytes of noise
+/// before each frame: the run's summary, the autopilot's link counters, the noise sent.
+fn over_noisy_pty(noise: usize) -> (RunSummary, link::FrameStats, u64) {
+    let plant = plant_at([2.0, -1.0], 32);
+    let mut core = lqr_core(truth_model(&plant));
+    let (board_end, autopilot_end) = tests::pty_pair();
+    let emulator = tests::EmulatorThread::with_setup(
+        plant,
+        board_end,
+        Pacing::Lockstep {
+            stall: Duration::from_millis(50),
+        },
+        move |e| e.set_noise(noise, 0x0153),
+    );
+    let mut board = MavlinkBoard::new(Box::new(autopilot_end), Duration::from_millis(500));
+    let summary = run(
+        &mut board,
+        &mut core,
+        &hold_in(Mode::Lqr, 10.0),
+        None,
+        |_, _| {},
+    )
+    .expect("the run");
+    let stats = board.link_stats().expect("a link");
+    let (report, _) = emulator.finish();
+    (summary, stats, report.noise_bytes)
+}
+
+#[test]
+fn noise_on_the_hal_link_of_a_lockstep_run_changes_nothing_and_is_counted() {
+    // GIVEN the emulated board in lockstep, WHEN it sends up to 200 bytes of noise (half of
+    // them starting like a frame that declares 255 bytes) before every frame
+    let (clean, clean_stats, _) = over_noisy_pty(0);
+    let (noisy, stats, noise) = over_noisy_pty(200);
+    eprintln!(
+        "{noise} noise bytes over {} frames: {} skipped, {} bad CRC, {} bad payload, {} \
+         unsupported; tick p99 {:.1} us clean, {:.1} us noisy",
+        stats.frames,
+        stats.skipped_bytes,
+        stats.bad_crc,
+        stats.bad_payload,
+        stats.unsupported,
+        clean.tick.quantile(0.99),
+        noisy.tick.quantile(0.99)
+    );
+    // THEN the same motor commands, no frame missed (a false start never holds one back until
+    // the board's stall), the noise counted
+    assert_eq!(noisy.motor_command_hash, clean.motor_command_hash);
+    assert_eq!(noisy.frame_timeouts, 0);
+    assert_eq!(stats.frames, clean_stats.frames);
+    assert!(noise > 100_000, "{noise}");
+    assert!(stats.skipped_bytes + stats.bad_crc > 0);
 }

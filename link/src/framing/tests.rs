@@ -196,3 +196,28 @@ fn frames_signed_by_pymavlink_verify_and_ours_keep_verifying() {
     let mut verifier = Verifier::new(key(7), 0);
     assert_eq!(verifier.check(&ours), SignatureCheck::Invalid);
 }
+
+#[test]
+fn a_false_start_does_not_hold_back_a_whole_frame_behind_it() {
+    // GIVEN a 0xFD in noise declaring a 255-byte payload, then a whole frame
+    let mut writer = FrameWriter::new(1, 158);
+    let mut bytes = vec![0xfd, 0xff, 0x00, 0x00, 0x07];
+    bytes.extend_from_slice(writer.encode(&heartbeat()));
+    // WHEN read
+    let mut reader = FrameReader::<MavMessage>::new();
+    let got = read_all(&mut reader, &bytes);
+    // THEN the frame is taken at once, not after 255 more bytes, and the false start counted
+    assert_eq!(got.len(), 1);
+    assert_eq!(got[0].message, heartbeat());
+    let stats = reader.stats();
+    assert_eq!(
+        (stats.frames, stats.bad_crc, stats.skipped_bytes),
+        (1, 1, 4)
+    );
+    // AND a frame that has not all come yet is still waited for
+    let mut reader = FrameReader::<MavMessage>::new();
+    let whole = writer.encode(&heartbeat()).to_vec();
+    assert!(read_all(&mut reader, &whole[..whole.len() - 1]).is_empty());
+    assert_eq!(read_all(&mut reader, &whole[whole.len() - 1..]).len(), 1);
+    assert_eq!(reader.stats().bad_frames(), 0);
+}
