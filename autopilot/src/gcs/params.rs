@@ -61,6 +61,32 @@ impl ParamMirror {
     }
 }
 
+/// The parameters that differ between `from` and `to`, in an order in which each change keeps
+/// every rule between parameters when made one at a time (a file that lowers LOOP_HZ and
+/// MPC_LPF_HZ together must lower the filter first). Where no such order exists the rest follow
+/// in declaration order (and the core refuses the first that breaks a rule).
+pub fn change_order(from: &Params, to: &Params) -> Vec<P> {
+    let mut probe = from.clone();
+    let mut left: Vec<P> = ALL
+        .iter()
+        .copied()
+        .filter(|p| from.get(*p) != to.get(*p))
+        .collect();
+    let mut order = Vec::with_capacity(left.len());
+    while !left.is_empty() {
+        match left
+            .iter()
+            .position(|p| probe.set_checked(*p, to.get(*p)).is_ok())
+        {
+            Some(i) => order.push(left.remove(i)),
+            None => {
+                order.append(&mut left);
+            }
+        }
+    }
+    order
+}
+
 impl ParamStore for ParamMirror {
     fn count(&self) -> usize {
         ALL.len()
@@ -104,6 +130,28 @@ mod tests {
         );
         assert!(why.len() <= 50, "fits a STATUSTEXT: {why}");
         assert!(mirror.check(P::LOOP_HZ, 100.0).is_ok());
+    }
+
+    #[test]
+    fn a_file_is_applied_in_an_order_that_keeps_the_rules() {
+        // GIVEN MPC_LPF_HZ = 40 at LOOP_HZ = 200, and a file with 20 at 100
+        let mut from = Params::default();
+        from.set(P::MPC_LPF_HZ, 40.0).unwrap();
+        let mut to = Params::default();
+        to.set(P::LOOP_HZ, 100.0).unwrap();
+        to.set(P::MPC_LPF_HZ, 20.0).unwrap();
+        to.set(P::BAL_KP, 3000.0).unwrap();
+        // WHEN ordered
+        let order = change_order(&from, &to);
+        // THEN the filter comes down before the loop rate, and each step keeps the rules
+        assert_eq!(order.len(), 3);
+        let at = |p| order.iter().position(|q| *q == p).unwrap();
+        assert!(at(P::MPC_LPF_HZ) < at(P::LOOP_HZ), "{order:?}");
+        let mut probe = from.clone();
+        for p in order {
+            probe.set_checked(p, to.get(p)).unwrap();
+        }
+        assert_eq!(probe, to);
     }
 
     #[test]

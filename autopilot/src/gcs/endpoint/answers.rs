@@ -223,17 +223,17 @@ impl Endpoint {
             Err(e) => return (MavResult::MAV_RESULT_FAILED, Some(e.to_string())),
         };
         let mut replies = Vec::new();
-        for &p in crate::params::ALL {
+        // One at a time, each judged by the rules between parameters: in an order that keeps
+        // them (the core carries the commands out in the order sent).
+        for p in super::super::params::change_order(self.mirror.values(), &loaded) {
             let value = loaded.get(p);
-            if value != self.mirror.values().get(p) {
-                match self.client.commander.send(Command::SetParam(p, value)) {
-                    Ok(reply) => replies.push(reply),
-                    Err(e) => {
-                        return (
-                            MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
-                            Some(e.to_string()),
-                        );
-                    }
+            match self.client.commander.send(Command::SetParam(p, value)) {
+                Ok(reply) => replies.push(reply),
+                Err(e) => {
+                    return (
+                        MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+                        Some(e.to_string()),
+                    );
                 }
             }
         }
