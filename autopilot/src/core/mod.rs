@@ -476,12 +476,14 @@ impl Core {
                         "the wheel geometry can only change while disarmed",
                     ));
                 }
-                match self.params.set_checked(p, value) {
-                    Ok(()) => {}
-                    Err(crate::ParamError::Combination { rule, .. }) => {
-                        return Err(Outcome::Denied(rule.text));
-                    }
-                    Err(_) => return Err(Outcome::Denied("value out of the parameter's range")),
+                // As `Params::set_checked`, without its message (the tick does not allocate).
+                let old = self.params.get(p);
+                if self.params.set(p, value).is_err() {
+                    return Err(Outcome::Denied("value out of the parameter's range"));
+                }
+                if let Some(rule) = crate::params::rules::broken_by(&self.params, p) {
+                    let _ = self.params.set(p, old);
+                    return Err(Outcome::Denied(rule.text));
                 }
                 self.gains = Gains::new(&self.params);
                 if p == P::WHEEL_LAT_DEG {
