@@ -107,7 +107,7 @@ impl Gains {
 /// What one tick produced, for the log and the ground station.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Telemetry {
-    /// Frame time, us.
+    /// Vehicle time of the frame (the board's clock made monotone, [`VehicleClock`]), us.
     pub time_us: u64,
     /// Mode.
     pub mode: Mode,
