@@ -165,7 +165,7 @@ enum Cmd {
         /// The experiment file.
         experiment: PathBuf,
         /// Only this plane (x or y).
-        #[arg(long)]
+        #[arg(long, value_parser = ["x", "y"])]
         plane: Option<String>,
         /// Write identification.json and identification.md here.
         #[arg(long)]
@@ -453,10 +453,11 @@ fn main() -> Result<()> {
             print_links(&done.links);
             write_report(&done.report, report.as_ref())?;
             println!(
-                "  link: {} frames, {} bad frames, {} bytes skipped",
+                "  link: {} frames, {} bad frames, {} bytes skipped, {} sensor frames from another sender ignored",
                 done.link.frames,
                 done.link.bad_frames(),
-                done.link.skipped_bytes
+                done.link.skipped_bytes,
+                done.link.foreign
             );
             if let Some(path) = &save_model {
                 save_model_file(path, &done.params, &done.summary.identifications)?;

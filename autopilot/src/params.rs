@@ -5,6 +5,10 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+pub mod rules;
+
+pub use rules::{RULES, Rule};
+
 /// Why a parameter was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ParamError {
@@ -24,6 +28,14 @@ pub enum ParamError {
         max: f64,
         /// Its unit.
         unit: &'static str,
+    },
+    /// Each value in range, but together they break a rule between parameters.
+    #[error("parameters {values} break a rule: {rule} ({why})", rule = .rule.text, why = .rule.why)]
+    Combination {
+        /// The rule.
+        rule: &'static Rule,
+        /// `NAME = value` of each parameter of the rule.
+        values: String,
     },
     /// The file could not be read or written.
     #[error("parameter file {path}: {message}")]
@@ -74,6 +86,7 @@ declare_params! {
     BALL_RADIUS = "BALL_RADIUS", "m", [0.01, 1.0], 0.1085, "Radius of the ball.";
     WHEEL_LAT_DEG = "WHEEL_LAT_DEG", "deg", [5.0, 85.0], 45.0, "Latitude at which the omniwheels touch the ball (the paper's alpha): the motor distribution matrix. Set only while disarmed.";
     TRK_CPI = "TRK_CPI", "counts/in", [10.0, 50000.0], 400.0, "Trackball resolution.";
+    TRK_MAX_SPEED = "TRK_MAX_SPEED", "m/s", [0.1, 100.0], 5.0, "Trackball motion faster than this within one frame is a glitch (a counter that jumped or was reset): flagged, taken as no motion.";
     CAL_TILT_X = "CAL_TILT_X", "deg", [-10.0, 10.0], 0.0, "Tilt x offset subtracted from the IMU (level calibration).";
     CAL_TILT_Y = "CAL_TILT_Y", "deg", [-10.0, 10.0], 0.0, "Tilt y offset subtracted from the IMU (level calibration).";
     CAL_GYRO = "CAL_GYRO", "bool", [0.0, 1.0], 1.0, "Remove the gyro bias measured while held still before arming.";
@@ -146,6 +159,8 @@ declare_params! {
     FS_NAN_TICKS = "FS_NAN_TICKS", "ticks", [1.0, 10000.0], 20.0, "Consecutive non-finite inputs before disarming.";
     FS_GCS_TO = "FS_GCS_TO", "s", [0.0, 600.0], 0.0, "Ground-station heartbeat missing this long (once one was seen) while armed: FS_GCS_ACT (0: off).";
     FS_GCS_ACT = "FS_GCS_ACT", "enum", [0.0, 2.0], 1.0, "Ground-station loss action: 0 report only, 1 hold (LQR if a model is accepted, else BALANCE), 2 disarm.";
+    FS_CLK_JUMP = "FS_CLK_JUMP", "frames", [2.0, 10000.0], 10.0, "A board clock that steps forward by more than this many frame periods, or goes back, is a clock fault (vehicle time then advances by one period).";
+    FS_CLK_ACT = "FS_CLK_ACT", "enum", [0.0, 2.0], 1.0, "Board clock fault action while armed: 0 report only, 1 hold (LQR if a model is accepted, else BALANCE), 2 disarm.";
     // Missions and gotos from a ground station.
     MIS_SPEED = "MIS_SPEED", "m/s", [0.01, 2.0], 0.1, "Speed of mission legs and gotos (until a DO_CHANGE_SPEED).";
     MIS_ACC_RAD = "MIS_ACC_RAD", "m", [0.005, 5.0], 0.05, "A waypoint counts as reached within this distance (NAV_WAYPOINT param2 overrides it).";
@@ -219,6 +234,39 @@ impl Params {
         Ok(())
     }
 
+    /// Sets a parameter after checking its range and every rule that involves it
+    /// ([`RULES`]); a refused value leaves the old one in place. This is the check for a
+    /// change while running (a ground station's PARAM_SET, a mission's `set_param`). It does
+    /// not allocate unless it refuses.
+    ///
+    /// # Errors
+    /// [`ParamError::OutOfRange`], or [`ParamError::Combination`] naming the rule and the
+    /// values of its parameters.
+    pub fn set_checked(&mut self, p: P, value: f64) -> Result<(), ParamError> {
+        let old = self.get(p);
+        self.set(p, value)?;
+        if let Some(rule) = rules::broken_by(self, p) {
+            let values = rule.values(self);
+            self.values[p as usize] = old;
+            return Err(ParamError::Combination { rule, values });
+        }
+        Ok(())
+    }
+
+    /// The first rule between parameters that these values break.
+    ///
+    /// # Errors
+    /// [`ParamError::Combination`].
+    pub fn check_rules(&self) -> Result<(), ParamError> {
+        match rules::first_broken(self) {
+            Some(rule) => Err(ParamError::Combination {
+                rule,
+                values: rule.values(self),
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// Sets a parameter by name.
     ///
     /// # Errors
@@ -250,10 +298,12 @@ impl Params {
         })
     }
 
-    /// Parses `NAME = value` TOML over the defaults.
+    /// Parses `NAME = value` TOML over the defaults; the whole file is then judged by the
+    /// rules between parameters (so the order of its lines does not matter).
     ///
     /// # Errors
-    /// [`ParamError`] for a parse error, an unknown name or an out-of-range value.
+    /// [`ParamError`] for a parse error, an unknown name, an out-of-range value or a broken
+    /// rule between parameters.
     pub fn from_toml(text: &str) -> Result<Self, ParamError> {
         let table: toml::Table = toml::from_str(text).map_err(|e| ParamError::File {
             path: String::new(),
@@ -274,6 +324,7 @@ impl Params {
             };
             params.set_by_name(name, number)?;
         }
+        params.check_rules()?;
         Ok(params)
     }
 

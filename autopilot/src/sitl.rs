@@ -78,7 +78,7 @@ pub struct SitlOptions {
     pub seed: u64,
     /// Pacing.
     pub speed: Speed,
-    /// Vehicle time, s (the scenario's default if absent).
+    /// Vehicle time, s (absent: until the mission ends, or Ctrl-C when idle).
     pub duration: Option<f64>,
     /// Plant file.
     pub plant: Option<PathBuf>,
@@ -195,7 +195,7 @@ pub struct SitlRun {
     pub mission: Option<MissionReport>,
 }
 
-/// Runs a SITL scenario and returns its report.
+/// Runs SITL and returns its report.
 ///
 /// # Errors
 /// [`SitlError`] for a bad plant or parameter file or a failed design.
@@ -203,7 +203,7 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
     Ok(run_sitl_full(options)?.report)
 }
 
-/// Runs a SITL scenario; the report, the identifications and the final parameters.
+/// Runs SITL; the report, the identifications and the final parameters.
 ///
 /// # Errors
 /// As [`run_sitl`].

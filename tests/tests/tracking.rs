@@ -1,5 +1,5 @@
 //! TRACK: the dual-mode MPC on the LQR loop, against the simulated plant, with the model the
-//! pipeline identified (the track scenarios identify first) or the plant's own linearization.
+//! pipeline identified (the track mission identifies first) or the plant's own linearization.
 
 use autopilot::mission::shortcuts::Shortcut;
 use autopilot::mpc::metrics::TrackingReport;

@@ -39,13 +39,14 @@ impl ParamMirror {
         let _ = self.values.set(p, value);
     }
 
-    /// Checks a value against the declaration (the core checks again).
+    /// Checks a value against the declaration and the rules between parameters (the core
+    /// checks again).
     ///
     /// # Errors
     /// The text for a STATUSTEXT: the name, the value and the allowed range.
     pub fn check(&self, p: P, value: f64) -> Result<(), String> {
         let mut probe = self.values.clone();
-        probe.set(p, value).map_err(|e| match e {
+        probe.set_checked(p, value).map_err(|e| match e {
             crate::ParamError::OutOfRange {
                 name,
                 min,
@@ -53,9 +54,37 @@ impl ParamMirror {
                 unit,
                 ..
             } => format!("{name}: {value} outside {min} to {max} {unit}"),
+            // The rule names both parameters and fits a STATUSTEXT.
+            crate::ParamError::Combination { rule, .. } => rule.text.to_string(),
             other => other.to_string(),
         })
     }
+}
+
+/// The parameters that differ between `from` and `to`, in an order in which each change keeps
+/// every rule between parameters when made one at a time (a file that lowers LOOP_HZ and
+/// MPC_LPF_HZ together must lower the filter first). Where no such order exists the rest follow
+/// in declaration order (and the core refuses the first that breaks a rule).
+pub fn change_order(from: &Params, to: &Params) -> Vec<P> {
+    let mut probe = from.clone();
+    let mut left: Vec<P> = ALL
+        .iter()
+        .copied()
+        .filter(|p| from.get(*p) != to.get(*p))
+        .collect();
+    let mut order = Vec::with_capacity(left.len());
+    while !left.is_empty() {
+        match left
+            .iter()
+            .position(|p| probe.set_checked(*p, to.get(*p)).is_ok())
+        {
+            Some(i) => order.push(left.remove(i)),
+            None => {
+                order.append(&mut left);
+            }
+        }
+    }
+    order
 }
 
 impl ParamStore for ParamMirror {
@@ -101,5 +130,38 @@ mod tests {
         );
         assert!(why.len() <= 50, "fits a STATUSTEXT: {why}");
         assert!(mirror.check(P::LOOP_HZ, 100.0).is_ok());
+    }
+
+    #[test]
+    fn a_file_is_applied_in_an_order_that_keeps_the_rules() {
+        // GIVEN MPC_LPF_HZ = 40 at LOOP_HZ = 200, and a file with 20 at 100
+        let mut from = Params::default();
+        from.set(P::MPC_LPF_HZ, 40.0).unwrap();
+        let mut to = Params::default();
+        to.set(P::LOOP_HZ, 100.0).unwrap();
+        to.set(P::MPC_LPF_HZ, 20.0).unwrap();
+        to.set(P::BAL_KP, 3000.0).unwrap();
+        // WHEN ordered
+        let order = change_order(&from, &to);
+        // THEN the filter comes down before the loop rate, and each step keeps the rules
+        assert_eq!(order.len(), 3);
+        let at = |p| order.iter().position(|q| *q == p).unwrap();
+        assert!(at(P::MPC_LPF_HZ) < at(P::LOOP_HZ), "{order:?}");
+        let mut probe = from.clone();
+        for p in order {
+            probe.set_checked(p, to.get(p)).unwrap();
+        }
+        assert_eq!(probe, to);
+    }
+
+    #[test]
+    fn a_refused_combination_names_both_parameters_and_the_rule() {
+        // PARAM_SET MPC_LPF_HZ = 50 at LOOP_HZ = 100: each in range, together a pole at -1.
+        let mut values = Params::default();
+        values.set(P::LOOP_HZ, 100.0).unwrap();
+        let mirror = ParamMirror::new(values);
+        let why = mirror.check(P::MPC_LPF_HZ, 50.0).unwrap_err();
+        assert_eq!(why, "MPC_LPF_HZ must be at most LOOP_HZ / 4");
+        assert_eq!(mirror.values().get(P::MPC_LPF_HZ), 1.0, "nothing changed");
     }
 }

@@ -1,4 +1,5 @@
-//! Commands at vehicle times: a scenario's script of arming, mode changes and references.
+//! Commands at vehicle times, for tests and tools that drive a run directly (missions sequence the
+//! runs users start).
 
 use crate::mode::Command;
 
