@@ -303,7 +303,7 @@ fn shortcut_of(
         (None, Some(IdentifyPlanes::X), _) => Some(Shortcut::Identify([true, false])),
         (None, Some(IdentifyPlanes::Y), _) => Some(Shortcut::Identify([false, true])),
         (None, Some(IdentifyPlanes::Both), _) => Some(Shortcut::Identify([true, true])),
-        (None, None, Some((spec, text))) => Some(Shortcut::Track(spec, text)),
+        (None, None, Some((_, text))) => Some(Shortcut::Track(text)),
         (None, None, None) => None,
     }
 }

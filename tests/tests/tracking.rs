@@ -11,9 +11,8 @@ use hal::{Board, MotorCommand, Plane, SensorFrame, SimBoard};
 
 /// `ballbot sitl --track SPEC --seed SEED`: the track mission.
 fn track(spec: &str, seed: u64) -> (TrackingReport, autopilot::report::Report) {
-    let parsed: TrackSpec = spec.parse().unwrap();
     let options = SitlOptions {
-        mission: MissionChoice::Shortcut(Shortcut::Track(parsed, spec.to_string())),
+        mission: MissionChoice::Shortcut(Shortcut::Track(spec.to_string())),
         seed,
         ..SitlOptions::default()
     };

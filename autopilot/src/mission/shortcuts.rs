@@ -42,8 +42,8 @@ pub enum Shortcut {
     },
     /// `--identify x|y|both`.
     Identify([bool; 2]),
-    /// `--track SPEC`.
-    Track(TrackSpec, String),
+    /// `--track SPEC` (checked when the command line was parsed).
+    Track(String),
 }
 
 impl Shortcut {
@@ -81,7 +81,15 @@ impl Shortcut {
                 args.insert("plane".into(), Dynamic::from(plane.to_string()));
                 "identify.rhai"
             }
-            Shortcut::Track(spec, text) => {
+            Shortcut::Track(text) => {
+                let spec: TrackSpec = text.parse().map_err(|message| MissionError::Check {
+                    name: "--track".to_string(),
+                    problem: missions::Problem {
+                        line: 0,
+                        column: 0,
+                        message,
+                    },
+                })?;
                 let planes: Vec<Dynamic> = Plane::BOTH
                     .into_iter()
                     .filter(|p| spec.planes()[p.index()])
@@ -89,7 +97,7 @@ impl Shortcut {
                     .collect();
                 args.insert("planes".into(), Dynamic::from_array(planes));
                 args.insert("track".into(), Dynamic::from(text.clone()));
-                let hold = if *spec == TrackSpec::Hold { 60.0 } else { 20.0 };
+                let hold = if spec == TrackSpec::Hold { 60.0 } else { 20.0 };
                 args.insert("hold".into(), Dynamic::from_float(hold));
                 "track.rhai"
             }

@@ -400,7 +400,7 @@ pub fn run_with_mission(
             }
             None => &[],
         };
-        inbox.gather(t, &mut schedule, &mission_commands, hub);
+        inbox.gather(t, &mut schedule, mission_commands, hub);
         let began = Instant::now();
         let out = core.tick_with(&frame, &inbox.commands, &mut inbox.outcomes);
         let tick_us = began.elapsed().as_secs_f64() * 1e6;
@@ -461,7 +461,7 @@ pub fn run_with_mission(
         }
         pacer.wait_for(t);
     }
-    if let Some(port) = mission.as_deref_mut() {
+    if let Some(port) = mission {
         port.finish(sim_seconds, core, "the run has ended");
     }
     // The run ended before the identification did (a board faster than real time): its
