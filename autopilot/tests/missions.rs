@@ -194,3 +194,29 @@ fn the_retry_mission_identifies_and_steps() {
     let step = &r["tracking"][0];
     assert!(step["settle_s"].as_f64().unwrap() <= 5.0, "{step}");
 }
+
+#[test]
+fn the_operation_limit_is_the_mis_ops_parameter() {
+    // GIVEN MIS_OPS lowered to 1000, and a mission that computes 500 loop turns before arming
+    let params = temp("ops.toml");
+    std::fs::write(&params, "MIS_OPS = 1000\n").unwrap();
+    let file = mission(
+        "ops.rhai",
+        "wait(0.2);\nlet n = 0;\nfor i in 0..500 { n += i; }\narm();\nwait(1);\n",
+    );
+    let (out, r) = sitl(
+        file.to_str().unwrap(),
+        &["--params", params.to_str().unwrap()],
+        "ops.json",
+    );
+    // THEN the loop is stopped at its line, nothing was armed
+    assert!(!out.status.success());
+    let m = &r["mission_run"];
+    assert_eq!(m["line"], 3, "{m}");
+    assert!(m["reason"].as_str().unwrap().contains("1000"), "{m}");
+    assert_eq!(r["final_mode"], "IDLE");
+    // ...and with the default limit the same mission completes
+    let (out, r) = sitl(file.to_str().unwrap(), &[], "ops-default.json");
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(r["mission_run"]["end"], "completed");
+}

@@ -476,6 +476,25 @@ impl MissionPort {
         None
     }
 
+    /// Frames stopped coming: a failsafe that fired then aborts the mission too.
+    pub fn frames_lost(&mut self, t: f64, events: &crate::mode::Events, core: &Core) {
+        if self.aborted.is_some() || self.pending == Pending::Ended {
+            return;
+        }
+        let Some(why) = events.iter().find_map(|e| match e {
+            Event::Failsafe(kind, action) => Some(format!("failsafe {kind:?} ({action:?})")),
+            _ => None,
+        }) else {
+            return;
+        };
+        tracing::warn!(t, "mission aborted: {why}");
+        self.aborted = Some(why.clone());
+        if !matches!(self.pending, Pending::Running) {
+            self.pending = Pending::Running;
+            self.answer(Reply::Aborted(why), t, core);
+        }
+    }
+
     /// Answers the mission's call with the vehicle at `t`.
     fn answer(&mut self, reply: Reply, t: f64, core: &Core) {
         let state = vehicle_state(t, core, self.last.as_ref());

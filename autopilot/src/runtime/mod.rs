@@ -348,6 +348,9 @@ pub fn run_with_mission(
                     stats.event(sim_seconds, event, 0.0, tick_period);
                 }
                 publish_events(hub, last_time, &events);
+                if let Some(port) = mission.as_deref_mut() {
+                    port.frames_lost(sim_seconds, &events, core);
+                }
                 // Commands wait for no frame: a command carried out long after it was sent
                 // (an arm when the board comes back) would surprise whoever sent it.
                 refuse_requests(hub, "no sensor frames from the board: nothing was done");
