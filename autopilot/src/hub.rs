@@ -17,8 +17,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
-use hal::SensorStatus;
+use hal::{MotorCommand, SensorFrame, SensorStatus};
 
+use crate::core::MpcStep;
 use crate::mode::{Command, Event, Outcome};
 use crate::{Mode, Telemetry};
 
@@ -74,6 +75,12 @@ pub struct TickSample {
     pub budget_us: f32,
     /// The board link.
     pub board: BoardLink,
+    /// The sensor frame as it was received (the flight log's `/sensors`).
+    pub frame: SensorFrame,
+    /// The motor command sent for it.
+    pub motor: MotorCommand,
+    /// Each plane's MPC solve, on the ticks that solved one.
+    pub mpc: [Option<MpcStep>; 2],
 }
 
 /// What the run reports besides ticks.
@@ -112,6 +119,8 @@ pub enum Sample {
 struct Subscriber {
     queue: Sender<Sample>,
     dropped: Arc<AtomicU64>,
+    /// Waits for room instead of dropping (lockstep SITL's recorder: the log is complete).
+    lossless: bool,
 }
 
 /// The hub of a run.
@@ -210,11 +219,23 @@ impl Hub {
 
     /// A client with a queue of `capacity` samples (a second of ticks is 200).
     pub fn connect(&mut self, capacity: usize) -> HubClient {
+        self.subscribe(capacity, false)
+    }
+
+    /// A client whose queue the run waits on when it is full, so it misses nothing: for SITL
+    /// at `--speed max`, where vehicle time stands still while the run waits (never on a robot,
+    /// whose tick must not block).
+    pub fn connect_lossless(&mut self, capacity: usize) -> HubClient {
+        self.subscribe(capacity, true)
+    }
+
+    fn subscribe(&mut self, capacity: usize, lossless: bool) -> HubClient {
         let (queue, samples) = bounded(capacity);
         let dropped = Arc::new(AtomicU64::new(0));
         self.subscribers.push(Subscriber {
             queue,
             dropped: dropped.clone(),
+            lossless,
         });
         HubClient {
             commander: self.commander(),
@@ -235,9 +256,15 @@ impl Hub {
         self.incoming.try_recv().ok()
     }
 
-    /// Offers a sample to every subscriber; a full queue drops it and counts (never blocks).
+    /// Offers a sample to every subscriber; a full queue drops it and counts (never blocks),
+    /// except a lossless subscriber's, which is waited on.
     pub fn publish(&self, sample: &Sample) {
         for s in &self.subscribers {
+            if s.lossless {
+                // A gone subscriber (a recorder that stopped) is not waited on.
+                let _ = s.queue.send(sample.clone());
+                continue;
+            }
             match s.queue.try_send(sample.clone()) {
                 Ok(()) | Err(TrySendError::Disconnected(_)) => {}
                 Err(TrySendError::Full(_)) => {
@@ -290,6 +317,24 @@ mod tests {
         assert_eq!(reply.recv().unwrap(), Outcome::Accepted);
         assert!(hub.next_request().unwrap().reply.is_none());
         assert!(hub.next_request().is_none());
+    }
+
+    #[test]
+    fn a_lossless_subscriber_is_waited_on() {
+        let mut hub = Hub::new(2);
+        let client = hub.connect_lossless(1);
+        let reader = std::thread::spawn(move || {
+            let mut n = 0;
+            while client.samples.recv().is_ok() {
+                n += 1;
+            }
+            (n, client.dropped())
+        });
+        for _ in 0..50 {
+            hub.publish(&Sample::Event(RunEvent::Ended(Mode::Idle)));
+        }
+        drop(hub);
+        assert_eq!(reader.join().unwrap(), (50, 0));
     }
 
     #[test]

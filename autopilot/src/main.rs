@@ -108,6 +108,10 @@ enum Cmd {
         /// messages other than HEARTBEAT and RADIO_STATUS are then dropped and counted.
         #[arg(long)]
         gcs_key: Option<PathBuf>,
+        /// Write the flight log (MCAP) to this file, or `none`; by default a file in LOG_DIR
+        /// (environment, default `logs/`) named by the start time and the mission.
+        #[arg(long)]
+        log: Option<String>,
     },
     /// Run against a board: the robot's microcontroller or the emulated one. With no scenario
     /// flag it stays disarmed.
@@ -153,6 +157,10 @@ enum Cmd {
         /// messages other than HEARTBEAT and RADIO_STATUS are then dropped and counted.
         #[arg(long)]
         gcs_key: Option<PathBuf>,
+        /// Write the flight log (MCAP) to this file, or `none`; by default a file in LOG_DIR
+        /// (environment, default `logs/`) named by the start time and the mission.
+        #[arg(long)]
+        log: Option<String>,
     },
     /// Identify the model again, offline, from a recorded IDENTIFY run (the experiment file
     /// `ballbot sitl --identify y --experiment FILE` or an IDENTIFY on the robot wrote).
@@ -172,6 +180,11 @@ enum Cmd {
         #[arg(long)]
         save_model: Option<PathBuf>,
     },
+    /// Review a flight log (MCAP): info, export, recover.
+    Log {
+        #[command(subcommand)]
+        action: LogCmd,
+    },
     /// List the parameters (name, value, range, unit, description).
     Params {
         /// Read values from this file first.
@@ -181,6 +194,111 @@ enum Cmd {
         #[arg(long)]
         save: Option<PathBuf>,
     },
+}
+
+#[derive(Debug, Subcommand)]
+enum LogCmd {
+    /// Duration, channels with message counts and rates, the mode timeline, failsafes,
+    /// identification results and the mission.
+    Info {
+        /// The log.
+        file: PathBuf,
+    },
+    /// One channel as JSON lines (or CSV), to standard output or a file.
+    Export {
+        /// The log.
+        file: PathBuf,
+        /// The channel, e.g. /state/y.
+        #[arg(long)]
+        topic: String,
+        /// CSV (nested fields flattened) instead of JSON lines.
+        #[arg(long)]
+        csv: bool,
+        /// Write here instead of standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Rewrite a log that was never finished (killed, power lost) as a finished MCAP file,
+    /// keeping every whole chunk.
+    Recover {
+        /// The log.
+        file: PathBuf,
+        /// The file to write (default: NAME.recovered.mcap beside it).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// The log file of a run: `--log PATH | none`, else a file in `LOG_DIR` (default `logs/`).
+fn log_path(flag: Option<&str>, mission: &str) -> Option<PathBuf> {
+    let dir = std::env::var("LOG_DIR").ok();
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    autopilot::flightlog::LogTarget::of(flag, dir.as_deref()).path(mission, now)
+}
+
+/// What the recorder wrote, one line.
+fn print_log(log: Option<&autopilot::flightlog::RecorderReport>) {
+    if let Some(l) = log {
+        println!(
+            "  log: {} ({} messages, {:.1} MB, {} chunks, {} samples dropped, recorder CPU {:.2} s)",
+            l.path.display(),
+            l.messages,
+            l.bytes as f64 / 1e6,
+            l.chunks,
+            l.dropped,
+            l.cpu_seconds
+        );
+    }
+}
+
+/// `ballbot log ...`.
+fn log_command(action: LogCmd) -> Result<()> {
+    use autopilot::flightlog::{FlightLog, export, info, recover};
+    match action {
+        LogCmd::Info { file } => print!("{}", info::summary(&FlightLog::open(&file)?)?),
+        LogCmd::Export {
+            file,
+            topic,
+            csv,
+            out,
+        } => {
+            let log = FlightLog::open(&file)?;
+            match &out {
+                Some(path) => {
+                    let mut w = std::io::BufWriter::new(
+                        std::fs::File::create(path)
+                            .with_context(|| format!("cannot create {}", path.display()))?,
+                    );
+                    let n = export::export(&log, &topic, csv, &mut w)?;
+                    std::io::Write::flush(&mut w)?;
+                    eprintln!("{n} messages written to {}", path.display());
+                }
+                None => {
+                    let mut w = std::io::BufWriter::new(std::io::stdout().lock());
+                    export::export(&log, &topic, csv, &mut w)?;
+                    std::io::Write::flush(&mut w)?;
+                }
+            }
+        }
+        LogCmd::Recover { file, out } => {
+            let out = out.unwrap_or_else(|| recover::default_output(&file));
+            let done = recover::recover(&file, &out)?;
+            println!(
+                "{}: {} messages from {:.3} s to {:.3} s written to {}{}",
+                file.display(),
+                done.messages,
+                done.span.0,
+                done.span.1,
+                done.path.display(),
+                done.torn.map_or(String::new(), |t| format!(
+                    " (the input stopped at a torn record: {t})"
+                ))
+            );
+        }
+    }
+    Ok(())
 }
 
 fn init_tracing(verbose: u8) {
@@ -328,6 +446,7 @@ fn main() -> Result<()> {
             save_model,
             gcs,
             gcs_key,
+            log,
         } => {
             let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
             let speed = speed.unwrap_or(if idle { Speed::Factor(1.0) } else { Speed::Max });
@@ -350,9 +469,11 @@ fn main() -> Result<()> {
                 export_qps,
                 interrupt: Some(on_ctrl_c()?),
                 gcs,
+                log: log_path(log.as_deref(), scenario.name()),
             };
             let done = autopilot::sitl::run_sitl_full(&options)?;
             print_links(&done.links);
+            print_log(done.log.as_ref());
             let report_data = &done.report;
             write_report(report_data, report.as_ref())?;
             if let Some(path) = &save_model {
@@ -375,6 +496,7 @@ fn main() -> Result<()> {
             report,
             gcs,
             gcs_key,
+            log,
         } => {
             let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
             let address: link::Address = hal.parse()?;
@@ -427,13 +549,33 @@ fn main() -> Result<()> {
             let mut hub = autopilot::hub::Hub::default();
             let stations = autopilot::gcs::GroundStations::start(&gcs, &mut hub, core.params())
                 .context("cannot open the ground-station endpoints")?;
+            // On the robot the tick never waits on the recorder: a full queue drops and counts.
+            let recorder = log_path(log.as_deref(), scenario.name())
+                .map(|path| {
+                    autopilot::flightlog::Recorder::start(
+                        &mut hub,
+                        autopilot::flightlog::RecorderSettings {
+                            path,
+                            lossless: false,
+                            metadata: std::collections::BTreeMap::from([
+                                ("mission".to_string(), scenario.name().to_string()),
+                                ("board".to_string(), address.to_string()),
+                            ]),
+                        },
+                        core.params(),
+                    )
+                })
+                .transpose()?;
             let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
             let links = stations.finish();
+            let log = recorder.map(|r| r.finish()).transpose()?;
             let summary = summary?;
             print_links(&links);
+            print_log(log.as_ref());
             let mut report_data =
                 Report::of_run(&summary, &core, 0, scenario.name(), &address.to_string());
             report_data.gcs = links;
+            report_data.log = log.as_ref().map(|l| l.path.display().to_string());
             write_report(&report_data, report.as_ref())?;
             let stats = board.stats();
             println!(
@@ -506,6 +648,7 @@ fn main() -> Result<()> {
                 println!("written to {}", dir.display());
             }
         }
+        Cmd::Log { action } => log_command(action)?,
         Cmd::Params { params, save } => {
             let values = match &params {
                 Some(path) => Params::load(path)?,

@@ -39,6 +39,8 @@ pub struct SitlOptions {
     pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
     /// Ground-station endpoints (none by default in the library; the CLI opens one).
     pub gcs: GcsOptions,
+    /// Write the flight log (MCAP) here (none by default in the library; the CLI writes one).
+    pub log: Option<PathBuf>,
 }
 
 impl Default for SitlOptions {
@@ -55,6 +57,7 @@ impl Default for SitlOptions {
             export_qps: None,
             interrupt: None,
             gcs: GcsOptions::default(),
+            log: None,
         }
     }
 }
@@ -77,6 +80,9 @@ pub enum SitlError {
     /// A ground-station endpoint.
     #[error("ground-station link: {0}")]
     Gcs(#[from] link::LinkError),
+    /// The flight log.
+    #[error("flight log: {0}")]
+    Log(#[from] crate::flightlog::LogError),
 }
 
 /// A lockstep run that balances, excites `planes` (x, y), records the IDENTIFY run into
@@ -120,6 +126,8 @@ pub struct SitlRun {
     pub params: Params,
     /// What each ground-station link counted.
     pub links: Vec<LinkReport>,
+    /// What the flight recorder wrote, when there was one.
+    pub log: Option<crate::flightlog::RecorderReport>,
 }
 
 /// Runs a SITL scenario and returns its report.
@@ -177,13 +185,33 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
     let mut board = SimBoard::new(plant);
     let mut hub = Hub::default();
     let stations = GroundStations::start(&options.gcs, &mut hub, core.params())?;
-    let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
-    let links = stations.finish();
-    let summary = summary?;
     let plant_name = options
         .plant
         .as_ref()
         .map_or("default".to_string(), |p| p.display().to_string());
+    let recorder = match &options.log {
+        Some(path) => Some(crate::flightlog::Recorder::start(
+            &mut hub,
+            crate::flightlog::RecorderSettings {
+                path: path.clone(),
+                // Lockstep at full speed: the run waits for the recorder, the log is complete.
+                lossless: options.speed == Speed::Max,
+                metadata: BTreeMap::from([
+                    ("seed".to_string(), options.seed.to_string()),
+                    ("mission".to_string(), options.scenario.name().to_string()),
+                    ("plant".to_string(), plant_name.clone()),
+                    ("board".to_string(), "sitl".to_string()),
+                ]),
+            },
+            core.params(),
+        )?),
+        None => None,
+    };
+    let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
+    let links = stations.finish();
+    let log = recorder.map(|r| r.finish()).transpose();
+    let summary = summary?;
+    let log = log?;
     let mut report = Report::of_run(
         &summary,
         &core,
@@ -197,6 +225,7 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         p: truth.paper_parameters(),
     };
     report.gcs = links.clone();
+    report.log = log.as_ref().map(|l| l.path.display().to_string());
     report.truth = Some(BTreeMap::from([
         ("x".to_string(), truth_plane.clone()),
         ("y".to_string(), truth_plane),
@@ -206,5 +235,6 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         identifications: summary.identifications,
         params: core.params().clone(),
         links,
+        log,
     })
 }

@@ -124,6 +124,9 @@ fn the_hub_takes_and_publishes_without_allocating() {
         tick_us: 1.0,
         budget_us: 5000.0,
         board: Default::default(),
+        frame,
+        motor: out.motor,
+        mpc: [None; 2],
     });
     let event = Sample::Event(RunEvent::Core {
         t_us: frame.time_us,

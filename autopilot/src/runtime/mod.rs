@@ -172,17 +172,24 @@ fn publish_tick(
     tick_us: f64,
     tick_period: f64,
     board: BoardLink,
+    core: &Core,
 ) {
     let Some(hub) = hub else {
         return;
     };
     publish_events(Some(hub), frame.time_us, &out.events);
+    // The solves of this tick (a plane's last solve stays until its next one).
+    let mpc = [hal::Plane::X, hal::Plane::Y]
+        .map(|plane| core.last_mpc(plane).filter(|m| m.time_us == frame.time_us));
     hub.publish(&Sample::Tick(TickSample {
         telemetry: out.telemetry,
         sensors: frame.status,
         tick_us: tick_us as f32,
         budget_us: (tick_period * 1e6) as f32,
         board,
+        frame: *frame,
+        motor: out.motor,
+        mpc,
     }));
 }
 
@@ -342,7 +349,7 @@ pub fn run(
                 stats.sent(&out.motor);
                 // The clients see the disarm too (their last heartbeat says disarmed).
                 let link = board_link(board, stats.frame_timeouts);
-                publish_tick(hub, &frame, &out, 0.0, tick_period, link);
+                publish_tick(hub, &frame, &out, 0.0, tick_period, link, core);
             }
             refuse_requests(hub, "the run has ended");
             break;
@@ -374,7 +381,7 @@ pub fn run(
             redesign(core);
         }
         let link = board_link(board, stats.frame_timeouts);
-        publish_tick(hub, &frame, &out, tick_us, tick_period, link);
+        publish_tick(hub, &frame, &out, tick_us, tick_period, link, core);
         if let Some(result) = identifier.finished(config.identify.wait) {
             if let WorkerResult::Done(outcomes) = &result
                 && identification::adopt(core, outcomes)
