@@ -31,9 +31,9 @@ pub fn export(
             ),
         });
     }
-    let io = |source| LogError::Io {
+    let io = |error| LogError::Io {
         path: "(output)".into(),
-        source,
+        error,
     };
     if !csv {
         for (_, m) in &messages {
@@ -44,7 +44,7 @@ pub fn export(
     let rows: Vec<Vec<(String, String)>> = messages
         .iter()
         .map(|(t, m)| {
-            let mut row = vec![("t_s".to_string(), format!("{t}"))];
+            let mut row = vec![("t_s".to_string(), format!("{t:.6}"))];
             flatten("", m, &mut row);
             row
         })

@@ -23,20 +23,20 @@ pub use recorder::{Recorder, RecorderReport, RecorderSettings};
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
     /// The file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The MCAP library refused it.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Mcap {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: mcap::McapError,
+        error: mcap::McapError,
     },
     /// The file is not what it should be.
     #[error("{}: {what}", path.display())]
@@ -131,9 +131,9 @@ pub fn utc_stamp(unix_seconds: u64) -> String {
 
 /// Reads a whole file, naming it in the error.
 fn read_file(path: &Path) -> Result<Vec<u8>, LogError> {
-    std::fs::read(path).map_err(|source| LogError::Io {
+    std::fs::read(path).map_err(|error| LogError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 

@@ -136,11 +136,14 @@ impl FlightLog {
                 messages.len()
             )));
         }
-        if torn.is_some() && messages.is_empty() && !has_any_record(&data) {
-            return Err(format(
-                "an MCAP header and nothing readable after it: the file is truncated or damaged"
-                    .into(),
-            ));
+        if let Some(why) = &torn
+            && messages.is_empty()
+        {
+            return Err(format(format!(
+                "truncated or damaged: it ends after {} bytes, before its first whole chunk of \
+                 messages ({why})",
+                data.len()
+            )));
         }
         Ok(Self {
             path: path.to_path_buf(),
@@ -238,9 +241,4 @@ fn metadata_records(data: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
         }
     }
     out
-}
-
-fn has_any_record(data: &[u8]) -> bool {
-    mcap::read::LinearReader::new_with_options(data, Options::IgnoreEndMagic.into())
-        .is_ok_and(|mut r| matches!(r.next(), Some(Ok(_))))
 }

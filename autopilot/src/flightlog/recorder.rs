@@ -110,7 +110,7 @@ impl Recorder {
             .spawn(move || worker.run(&samples, &flag))
             .map_err(|e| LogError::Io {
                 path: settings.path.clone(),
-                source: e,
+                error: e,
             })?;
         Ok(Self {
             path: settings.path,
@@ -159,13 +159,13 @@ struct LogWriter {
 
 impl LogWriter {
     fn create(path: &Path, metadata: &BTreeMap<String, String>) -> Result<Self, LogError> {
-        let io = |source| LogError::Io {
+        let io = |error| LogError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         };
         let mcap_error = |e: mcap::McapError| LogError::Mcap {
             path: path.to_path_buf(),
-            source: e,
+            error: e,
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io)?;
@@ -215,7 +215,7 @@ impl LogWriter {
     fn error(&self, e: mcap::McapError) -> LogError {
         LogError::Mcap {
             path: self.path.clone(),
-            source: e,
+            error: e,
         }
     }
 
@@ -404,10 +404,17 @@ impl Worker {
         match event {
             Event::ModeChanged { from, to } => self.pending_modes.push((t, from, to)),
             Event::Accepted(command) => {
-                if !matches!(command, Command::SetMode(_)) {
+                // The commands that change a mode are its reason (a parameter set in the same
+                // tick is not).
+                if matches!(
+                    command,
+                    Command::Arm
+                        | Command::Disarm
+                        | Command::SetMode(_)
+                        | Command::FlyPath(_)
+                        | Command::Terminate
+                ) {
                     self.reasons.push(format!("command: {}", command.name()));
-                } else {
-                    self.reasons.push("command: set mode".into());
                 }
                 if let Command::SetParam(p, value) = command {
                     self.params.set(p, value).ok();

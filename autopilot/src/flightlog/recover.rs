@@ -58,13 +58,13 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
             ),
         });
     }
-    let io = |source| LogError::Io {
+    let io = |error| LogError::Io {
         path: output.to_path_buf(),
-        source,
+        error,
     };
-    let mcap_error = |source| LogError::Mcap {
+    let mcap_error = |error| LogError::Mcap {
         path: output.to_path_buf(),
-        source,
+        error,
     };
     let file = File::create(output).map_err(io)?;
     let mut writer = WriteOptions::new()

@@ -1,0 +1,204 @@
+"""The flight log (MCAP) against the real Python `mcap` package and `jsonschema`: every file the
+autopilot writes reads, every channel has a JSON schema and every message validates; a run
+killed with SIGKILL leaves a file that `ballbot log info` and `ballbot log recover` read; two
+seeded runs give the same bytes; bad input gives a clear error, never a panic."""
+
+import json
+import os
+import pathlib
+import random
+import signal
+import subprocess
+import time
+
+import jsonschema
+import pytest
+from mcap.reader import NonSeekingReader, make_reader
+from mcap.writer import Writer
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+BIN_DIR = pathlib.Path(os.environ.get("BALLBOT_BIN_DIR", ROOT / "target" / "debug"))
+BALLBOT = str(BIN_DIR / "ballbot")
+
+OUR_TOPICS = {
+    "/sensors", "/state/x", "/state/y", "/control", "/mode", "/failsafe", "/excitation",
+    "/mpc", "/reference", "/params", "/commands", "/identification", "/log", "/run",
+}
+
+
+# The error a person sees, without the backtrace a developer's environment may ask for.
+ENV = {k: v for k, v in os.environ.items() if k not in ("RUST_BACKTRACE", "RUST_LIB_BACKTRACE")}
+
+
+def ballbot(*args, check=True, timeout=300):
+    result = subprocess.run([BALLBOT, *map(str, args)], capture_output=True, text=True,
+                            timeout=timeout, env=ENV)
+    if check:
+        assert result.returncode == 0, result.stderr + result.stdout
+    return result
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    """A short balance run and the --identify y run (identification, LQR), both logged."""
+    out = tmp_path_factory.mktemp("logs")
+    balance = out / "balance.mcap"
+    ballbot("sitl", "--balance", "pid", "--duration", "15", "--gcs", "none",
+            "--log", balance, "--report", out / "balance.json")
+    identify = out / "identify.mcap"
+    ballbot("sitl", "--identify", "y", "--seed", "7", "--gcs", "none",
+            "--log", identify, "--report", out / "identify.json")
+    return {"balance": balance, "identify": identify, "dir": out}
+
+
+def read_all(path):
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        messages = [(schema, channel, message) for schema, channel, message in reader.iter_messages()]
+    return summary, messages
+
+
+def test_the_report_names_the_log(logs):
+    report = json.loads((logs["dir"] / "balance.json").read_text())
+    assert report["log"] == str(logs["balance"])
+
+
+@pytest.mark.parametrize("name", ["balance", "identify"])
+def test_every_channel_has_a_json_schema_and_every_message_validates(logs, name):
+    summary, messages = read_all(logs[name])
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count == len(messages) > 0
+    validators = {}
+    seen = set()
+    for schema, channel, message in messages:
+        seen.add(channel.topic)
+        assert channel.message_encoding == "json", channel.topic
+        assert schema is not None and schema.encoding == "jsonschema", channel.topic
+        if schema.id not in validators:
+            document = json.loads(schema.data)
+            jsonschema.Draft202012Validator.check_schema(document)
+            validators[schema.id] = jsonschema.Draft202012Validator(document)
+        # Log time is vehicle time, and publish time too.
+        assert message.log_time == message.publish_time
+        payload = json.loads(message.data)
+        validators[schema.id].validate(payload)
+        if "time_us" in payload:
+            assert payload["time_us"] * 1000 == message.log_time, channel.topic
+    assert {"/sensors", "/state/x", "/state/y", "/control", "/mode", "/params",
+            "/commands", "/log", "/run"} <= seen
+    if name == "identify":
+        assert {"/excitation", "/identification"} <= seen
+    assert seen <= OUR_TOPICS
+    for schema_id, channel in summary.channels.items():
+        assert channel.topic in OUR_TOPICS
+        assert summary.schemas[channel.schema_id].encoding == "jsonschema"
+    log_schema = next(s for s in summary.schemas.values() if s.name == "foxglove.Log")
+    assert json.loads(log_schema.data)["title"] == "foxglove.Log"
+
+
+def test_log_info_and_export_read_the_log(logs):
+    info = ballbot("log", "info", logs["identify"]).stdout
+    assert "/state/y" in info and "IDENTIFY" in info and "accepted" in info
+    lines = ballbot("log", "export", logs["balance"], "--topic", "/state/y").stdout.splitlines()
+    assert len(lines) > 2900
+    first = json.loads(lines[0])
+    assert set(first) == {"time_us", "pos", "tilt", "pos_rate", "tilt_rate", "tilt_deg"}
+    csv = ballbot("log", "export", logs["balance"], "--topic", "/control", "--csv").stdout
+    header = csv.splitlines()[0].split(",")
+    assert header[0] == "t_s" and "motor.2" in header
+
+
+def test_two_seeded_runs_give_byte_identical_logs(logs, tmp_path):
+    again = tmp_path / "identify-again.mcap"
+    ballbot("sitl", "--identify", "y", "--seed", "7", "--gcs", "none", "--log", again)
+    assert again.read_bytes() == logs["identify"].read_bytes()
+
+
+def last_log_time_s(path):
+    """The vehicle time of the last whole message, read as the Python package can (the file
+    may end in a torn chunk)."""
+    last = None
+    with open(path, "rb") as f:
+        try:
+            # In file order: sorting by log time would read to the end before yielding.
+            for _, _, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                last = message.log_time
+        except Exception:  # the torn tail of a killed writer
+            pass
+    return None if last is None else last / 1e9
+
+
+def test_a_run_killed_after_10_s_leaves_a_readable_file(tmp_path):
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen(
+        [BALLBOT, "sitl", "--balance", "pid", "--speed", "1.0", "--duration", "60",
+         "--gcs", "none", "--log", str(path)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 30
+        while not path.exists():
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline, "the log file never appeared"
+            time.sleep(0.01)
+        # The file is made just before the first frame: from here vehicle time runs with the
+        # wall clock (--speed 1.0). Ten seconds of running are what this test is about.
+        started = time.monotonic()
+        while time.monotonic() - started < 10.0:
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        ran = time.monotonic() - started
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    kept = last_log_time_s(path)
+    assert kept is not None, "nothing readable in the killed file"
+    assert ran - kept <= 1.5, f"ran {ran:.2f} s, the file keeps {kept:.2f} s"
+
+    info = ballbot("log", "info", path).stdout
+    assert "not finished" in info
+    recovered = tmp_path / "recovered.mcap"
+    ballbot("log", "recover", path, "--out", recovered)
+    summary, messages = read_all(recovered)
+    assert summary is not None and summary.statistics.message_count == len(messages)
+    assert abs(messages[-1][2].log_time / 1e9 - kept) < 1e-9
+    assert "not finished" not in ballbot("log", "info", recovered).stdout
+
+
+def write_foreign_mcap(path):
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start(profile="", library="another-program")
+        schema = writer.register_schema("Point", "jsonschema", b'{"type":"object"}')
+        channel = writer.register_channel("/points", "json", schema)
+        for i in range(10):
+            writer.add_message(channel, log_time=i, publish_time=i, data=b'{"x": 1}')
+        writer.finish()
+
+
+@pytest.mark.parametrize("kind", ["empty", "truncated", "random", "text", "foreign", "missing"])
+def test_bad_input_gives_a_clear_error_naming_the_file(logs, tmp_path, kind):
+    path = tmp_path / f"{kind}.mcap"
+    if kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "truncated":
+        path.write_bytes(logs["balance"].read_bytes()[:40])
+    elif kind == "random":
+        path.write_bytes(random.Random(3).randbytes(5000))
+    elif kind == "text":
+        path.write_text("time,tilt\n0,0.1\n")
+    elif kind == "foreign":
+        write_foreign_mcap(path)
+    for args in (["log", "info", path], ["log", "export", path, "--topic", "/state/y"],
+                 ["log", "recover", path, "--out", tmp_path / "out.mcap"]):
+        if kind == "foreign" and args[1] == "recover":
+            continue  # any MCAP recovers: it is not ours to refuse
+        result = ballbot(*args, check=False)
+        assert result.returncode != 0, (args, result.stdout)
+        assert "panicked" not in result.stderr, result.stderr
+        assert str(path) in result.stderr, result.stderr
+        assert len(result.stderr.strip().splitlines()) <= 4, result.stderr
