@@ -18,6 +18,7 @@ pub mod mode;
 pub mod model;
 pub mod mpc;
 pub mod params;
+pub mod replay;
 pub mod report;
 pub mod runtime;
 pub mod saved_model;

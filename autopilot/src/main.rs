@@ -185,6 +185,12 @@ enum Cmd {
         #[command(subcommand)]
         action: LogCmd,
     },
+    /// Feed a log's sensor frames and commands through a fresh core with the logged
+    /// parameters and models, and check that its motor commands match the log's, one by one.
+    Replay {
+        /// The log (MCAP).
+        file: PathBuf,
+    },
     /// List the parameters (name, value, range, unit, description).
     Params {
         /// Read values from this file first.
@@ -227,6 +233,15 @@ enum LogCmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// Whether a file is a flight log (MCAP) rather than an experiment (JSON).
+fn is_flight_log(path: &std::path::Path) -> bool {
+    use std::io::Read;
+    let mut magic = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut magic))
+        .is_ok_and(|()| magic == *b"\x89MCAP0\r\n")
 }
 
 /// The log file of a run: `--log PATH | none`, else a file in `LOG_DIR` (default `logs/`).
@@ -562,7 +577,7 @@ fn main() -> Result<()> {
                                 ("board".to_string(), address.to_string()),
                             ]),
                         },
-                        core.params(),
+                        &core,
                     )
                 })
                 .transpose()?;
@@ -595,11 +610,32 @@ fn main() -> Result<()> {
             params,
             save_model,
         } => {
-            let params = match &params {
-                Some(path) => Params::load(path)?,
-                None => Params::default(),
+            let given = params.as_ref().map(|path| Params::load(path)).transpose()?;
+            let (data, params) = if is_flight_log(&experiment) {
+                // A flight log: its IDENTIFY periods, with the parameters they ran with.
+                let log = autopilot::flightlog::FlightLog::open(&experiment)?;
+                let mut periods = autopilot::flightlog::experiments::identify_periods(&log)?;
+                let n = periods.len();
+                // The last period that excited the plane asked for (the check below names a
+                // plane no period has).
+                let at = periods
+                    .iter()
+                    .rposition(|p| {
+                        plane
+                            .as_ref()
+                            .is_none_or(|name| p.experiment.planes.iter().any(|r| &r.plane == name))
+                    })
+                    .unwrap_or(n - 1);
+                let period = periods.swap_remove(at);
+                println!(
+                    "{}: {n} IDENTIFY period(s); identifying the one that ended at {:.3} s",
+                    experiment.display(),
+                    period.t
+                );
+                (period.experiment, given.unwrap_or(period.params))
+            } else {
+                (Experiment::load(&experiment)?, given.unwrap_or_default())
             };
-            let data = Experiment::load(&experiment)?;
             if let Some(plane) = &plane
                 && !data.planes.iter().any(|r| &r.plane == plane)
             {
@@ -649,6 +685,36 @@ fn main() -> Result<()> {
             }
         }
         Cmd::Log { action } => log_command(action)?,
+        Cmd::Replay { file } => {
+            let log = autopilot::flightlog::FlightLog::open(&file)?;
+            let done = autopilot::replay::replay(&log)?;
+            println!(
+                "{}: {} ticks replayed, {} commands fed, {} models installed, {} motor commands compared",
+                file.display(),
+                done.ticks,
+                done.commands,
+                done.models,
+                done.compared
+            );
+            match &done.first_difference {
+                None if done.matches() => println!("  every motor command matches the log"),
+                None => anyhow::bail!(
+                    "{}: {} ticks have no logged motor command to compare",
+                    file.display(),
+                    done.ticks - done.compared
+                ),
+                Some(d) => anyhow::bail!(
+                    "{}: the motor commands differ first at {:.3} s (tick {}): logged {:?} enable {}, replayed {:?} enable {}",
+                    file.display(),
+                    d.t,
+                    d.tick,
+                    d.logged.step_rate,
+                    d.logged.enable,
+                    d.replayed.step_rate,
+                    d.replayed.enable
+                ),
+            }
+        }
         Cmd::Params { params, save } => {
             let values = match &params {
                 Some(path) => Params::load(path)?,

@@ -203,7 +203,7 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
                     ("board".to_string(), "sitl".to_string()),
                 ]),
             },
-            core.params(),
+            &core,
         )?),
         None => None,
     };

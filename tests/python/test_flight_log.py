@@ -22,7 +22,7 @@ BALLBOT = str(BIN_DIR / "ballbot")
 
 OUR_TOPICS = {
     "/sensors", "/state/x", "/state/y", "/control", "/mode", "/failsafe", "/excitation",
-    "/mpc", "/reference", "/params", "/commands", "/identification", "/log", "/run",
+    "/mpc", "/reference", "/params", "/commands", "/identification", "/log", "/run", "/model",
 }
 
 
@@ -40,7 +40,8 @@ def ballbot(*args, check=True, timeout=300):
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
-    """A short balance run and the --identify y run (identification, LQR), both logged."""
+    """A short balance run, the --identify y run (identification, LQR) and the main job (the
+    paper's pipeline: identification, LQR, TRACK), all logged."""
     out = tmp_path_factory.mktemp("logs")
     balance = out / "balance.mcap"
     ballbot("sitl", "--balance", "pid", "--duration", "15", "--gcs", "none",
@@ -48,7 +49,9 @@ def logs(tmp_path_factory):
     identify = out / "identify.mcap"
     ballbot("sitl", "--identify", "y", "--seed", "7", "--gcs", "none",
             "--log", identify, "--report", out / "identify.json")
-    return {"balance": balance, "identify": identify, "dir": out}
+    pipeline = out / "pipeline.mcap"
+    ballbot("sitl", "--gcs", "none", "--log", pipeline, "--report", out / "pipeline.json")
+    return {"balance": balance, "identify": identify, "pipeline": pipeline, "dir": out}
 
 
 def read_all(path):
@@ -64,7 +67,7 @@ def test_the_report_names_the_log(logs):
     assert report["log"] == str(logs["balance"])
 
 
-@pytest.mark.parametrize("name", ["balance", "identify"])
+@pytest.mark.parametrize("name", ["balance", "identify", "pipeline"])
 def test_every_channel_has_a_json_schema_and_every_message_validates(logs, name):
     summary, messages = read_all(logs[name])
     assert summary is not None and summary.statistics is not None
@@ -87,8 +90,10 @@ def test_every_channel_has_a_json_schema_and_every_message_validates(logs, name)
             assert payload["time_us"] * 1000 == message.log_time, channel.topic
     assert {"/sensors", "/state/x", "/state/y", "/control", "/mode", "/params",
             "/commands", "/log", "/run"} <= seen
-    if name == "identify":
+    if name != "balance":
         assert {"/excitation", "/identification"} <= seen
+    if name == "pipeline":
+        assert {"/mpc", "/reference"} <= seen
     assert seen <= OUR_TOPICS
     for schema_id, channel in summary.channels.items():
         assert channel.topic in OUR_TOPICS
@@ -110,9 +115,53 @@ def test_log_info_and_export_read_the_log(logs):
 
 
 def test_two_seeded_runs_give_byte_identical_logs(logs, tmp_path):
-    again = tmp_path / "identify-again.mcap"
-    ballbot("sitl", "--identify", "y", "--seed", "7", "--gcs", "none", "--log", again)
-    assert again.read_bytes() == logs["identify"].read_bytes()
+    again = tmp_path / "pipeline-again.mcap"
+    ballbot("sitl", "--gcs", "none", "--log", again)
+    assert again.read_bytes() == logs["pipeline"].read_bytes()
+
+
+def test_replay_reproduces_every_motor_command_of_the_main_job(logs):
+    out = ballbot("replay", logs["pipeline"]).stdout
+    assert "every motor command matches the log" in out
+    ticks = int(out.split(" ticks replayed")[0].rsplit(" ", 1)[1])
+    report = json.loads((logs["dir"] / "pipeline.json").read_text())
+    assert ticks == round(report["sim_seconds"] * 200) + 1
+
+
+def test_replay_finds_a_changed_motor_command(logs, tmp_path):
+    """A log whose one motor command was changed: the replay names the first difference."""
+    changed = tmp_path / "changed.mcap"
+    with open(logs["balance"], "rb") as f, open(changed, "wb") as g:
+        reader = make_reader(f)
+        writer = Writer(g)
+        writer.start(profile="", library="test")
+        ids = {}
+        n = 0
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.id not in ids:
+                sid = writer.register_schema(schema.name, schema.encoding, schema.data)
+                ids[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, sid)
+            data = message.data
+            if channel.topic == "/control":
+                n += 1
+                if n == 1000:
+                    payload = json.loads(data)
+                    payload["motor"][0] += 1.0
+                    data = json.dumps(payload).encode()
+            writer.add_message(ids[channel.id], message.log_time, data, message.publish_time)
+        writer.finish()
+    result = ballbot("replay", changed, check=False)
+    assert result.returncode != 0
+    assert "differ first at 4.995 s (tick 999)" in result.stderr, result.stderr
+
+
+def test_identify_on_the_log_gives_the_runs_p(logs, tmp_path):
+    ballbot("identify", logs["identify"], "--plane", "y", "--out", tmp_path)
+    offline = json.loads((tmp_path / "identification.json").read_text())
+    run = json.loads((logs["dir"] / "identify.json").read_text())["identification"]
+    assert [e["plane"] for e in run] == ["y"]
+    assert offline[0]["plane"] == "y"
+    assert offline[0]["p"] == run[0]["p"]
 
 
 def last_log_time_s(path):

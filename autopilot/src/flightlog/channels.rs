@@ -40,11 +40,13 @@ pub enum Topic {
     Log,
     /// The end of the run.
     Run,
+    /// Models installed before the run.
+    Model,
 }
 
 impl Topic {
     /// Every topic, in channel-id order.
-    pub const ALL: [Topic; 14] = [
+    pub const ALL: [Topic; 15] = [
         Topic::Sensors,
         Topic::StateX,
         Topic::StateY,
@@ -59,6 +61,7 @@ impl Topic {
         Topic::Identification,
         Topic::Log,
         Topic::Run,
+        Topic::Model,
     ];
 
     /// The topic name.
@@ -78,6 +81,7 @@ impl Topic {
             Topic::Identification => "/identification",
             Topic::Log => "/log",
             Topic::Run => "/run",
+            Topic::Model => "/model",
         }
     }
 
@@ -102,6 +106,7 @@ impl Topic {
             Topic::Identification => schema::identification(),
             Topic::Log => schema::foxglove_log(),
             Topic::Run => schema::run_end(),
+            Topic::Model => schema::model(),
         }
     }
 
@@ -398,4 +403,13 @@ impl RunEndMsg {
             final_mode: mode.name(),
         }
     }
+}
+
+/// `/model`.
+#[derive(Debug, Serialize)]
+pub(crate) struct ModelMsg {
+    pub(crate) time_us: u64,
+    pub(crate) plane: &'static str,
+    pub(crate) source: &'static str,
+    pub(crate) p: [f64; 8],
 }

@@ -6,6 +6,7 @@
 
 pub mod channels;
 pub mod command;
+pub mod experiments;
 pub mod export;
 pub mod info;
 pub mod reader;

@@ -20,14 +20,16 @@ use serde::Serialize;
 
 use super::LogError;
 use super::channels::{
-    CommandMsg, ControlMsg, ExcitationMsg, FailsafeMsg, IdentificationMsg, LogMsg, ModeMsg, MpcMsg,
-    ParamsMsg, ReferenceMsg, RunEndMsg, SensorsMsg, StateMsg, Topic, level,
+    CommandMsg, ControlMsg, ExcitationMsg, FailsafeMsg, IdentificationMsg, LogMsg, ModeMsg,
+    ModelMsg, MpcMsg, ParamsMsg, ReferenceMsg, RunEndMsg, SensorsMsg, StateMsg, Topic, level,
 };
 use super::command;
+use crate::Core;
 use crate::hub::{Hub, HubClient, RunEvent, Sample, TickSample};
 use crate::mode::{Command, Event, Mode};
 use crate::mpc::SolveKind;
 use crate::params::Params;
+use hal::Plane;
 
 /// Queue of the recorder's hub client: five seconds of ticks and their events.
 pub const QUEUE: usize = 2048;
@@ -78,16 +80,17 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Creates the file and starts the recorder on its own hub client; `params` are the run's
-    /// parameters at the start.
+    /// Creates the file and starts the recorder on its own hub client; the core's parameters
+    /// and installed models at the start are written first.
     ///
     /// # Errors
     /// [`LogError`] when the file cannot be created.
-    pub fn start(
-        hub: &mut Hub,
-        settings: RecorderSettings,
-        params: &Params,
-    ) -> Result<Self, LogError> {
+    pub fn start(hub: &mut Hub, settings: RecorderSettings, core: &Core) -> Result<Self, LogError> {
+        let params = core.params();
+        let models = [Plane::X, Plane::Y].map(|plane| {
+            core.lqr(plane)
+                .map(|design| (design.source.name(), design.model.p))
+        });
         let writer = LogWriter::create(&settings.path, &settings.metadata)?;
         let client = if settings.lossless {
             hub.connect_lossless(QUEUE)
@@ -98,6 +101,7 @@ impl Recorder {
         let worker = Worker {
             writer,
             params: params.clone(),
+            models,
             pending_modes: Vec::new(),
             reasons: Vec::new(),
             last_time_us: 0,
@@ -269,6 +273,8 @@ impl LogWriter {
 struct Worker {
     writer: LogWriter,
     params: Params,
+    /// Models installed before the run, per plane (source, p).
+    models: [Option<(&'static str, [f64; 8])>; 2],
     /// Mode changes of the tick being read (their reason may come after them).
     pending_modes: Vec<(u64, Mode, Mode)>,
     /// What changed the mode in that tick: a command or a failsafe.
@@ -353,6 +359,17 @@ impl Worker {
             self.first_time_us = Some(t);
             self.writer
                 .write(Topic::Params, t, &ParamsMsg::all(t, &self.params))?;
+            for (plane, model) in ["x", "y"].into_iter().zip(self.models) {
+                if let Some((source, p)) = model {
+                    let message = ModelMsg {
+                        time_us: t,
+                        plane,
+                        source,
+                        p,
+                    };
+                    self.writer.write(Topic::Model, t, &message)?;
+                }
+            }
         }
         self.flush_modes()?;
         self.writer

@@ -312,3 +312,16 @@ pub fn run_end() -> Value {
         &[time(), ("final_mode", string("the mode at the end"))],
     )
 }
+
+/// `/model`: a model installed before the run (identified ones are on `/identification`).
+pub fn model() -> Value {
+    object(
+        "ballbot.Model",
+        &[
+            time(),
+            ("plane", string("x or y")),
+            ("source", string("params, truth or identified")),
+            ("p", numbers(8, "p1..p8")),
+        ],
+    )
+}

@@ -94,6 +94,12 @@ impl Identifier {
         }
     }
 
+    /// Takes the recording so far (IDENTIFY is done), for a caller that identifies it itself
+    /// (`ballbot identify` on a flight log).
+    pub fn take_recording(&mut self) -> Option<Experiment> {
+        self.recording.take()
+    }
+
     /// IDENTIFY is done: save the recording if asked and start identifying it.
     pub fn start(&mut self, params: &Params, config: &IdentifyConfig) {
         let Some(experiment) = self.recording.take() else {

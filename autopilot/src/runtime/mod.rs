@@ -19,7 +19,7 @@ use crate::mode::{Command, Event, Events, Mode, Outcome};
 use crate::stats::{Magnitude, TickTimes};
 use crate::{Core, TickOutput};
 
-pub use identification::{IdentifyOutcome, WorkerResult};
+pub use identification::{Identifier, IdentifyOutcome, WorkerResult};
 pub use models::{design_plane, install_model, redesign};
 pub use pacing::{Pacer, Speed};
 pub use schedule::{Schedule, Scheduled};

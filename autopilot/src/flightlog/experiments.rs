@@ -1,0 +1,53 @@
+//! The IDENTIFY periods of a flight log, as the experiments `ballbot identify` takes: the log
+//! is replayed through a fresh core (which reproduces the run tick for tick) and each IDENTIFY
+//! recording is taken as the run's recorder took it, with the parameters in force when it
+//! ended. Identifying them gives the run's `p`.
+
+use super::{FlightLog, LogError};
+use crate::identify::experiment::Experiment;
+use crate::mode::Event;
+use crate::params::Params;
+use crate::replay::replay_with;
+use crate::runtime::Identifier;
+
+/// One IDENTIFY period of a log.
+#[derive(Debug, Clone)]
+pub struct Period {
+    /// Vehicle time when its recording ended, s.
+    pub t: f64,
+    /// The recording.
+    pub experiment: Experiment,
+    /// The parameters at its end.
+    pub params: Params,
+}
+
+/// Every IDENTIFY period of the log, in order.
+///
+/// # Errors
+/// [`LogError`] as for a replay, or when the log has no IDENTIFY recording.
+pub fn identify_periods(log: &FlightLog) -> Result<Vec<Period>, LogError> {
+    let mut identifier = Identifier::default();
+    let mut periods = Vec::new();
+    let mut first_us = None;
+    replay_with(log, |core, out| {
+        let t_us = out.telemetry.time_us;
+        let start = *first_us.get_or_insert(t_us);
+        identifier.record(core, out);
+        if out.events.iter().any(|e| *e == Event::IdentifyDone)
+            && let Some(experiment) = identifier.take_recording()
+        {
+            periods.push(Period {
+                t: t_us.saturating_sub(start) as f64 * 1e-6,
+                experiment,
+                params: core.params().clone(),
+            });
+        }
+    })?;
+    if periods.is_empty() {
+        return Err(LogError::Format {
+            path: log.path.clone(),
+            what: "no complete IDENTIFY recording in this log: nothing to identify".into(),
+        });
+    }
+    Ok(periods)
+}
