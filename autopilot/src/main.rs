@@ -224,6 +224,15 @@ enum LogCmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// The paper's figures as PNG and SVG: y and its reference with the settling band, the
+    /// x-y path, u_mpc raw and filtered, the tilt, and the identification fit.
+    Plot {
+        /// The log.
+        file: PathBuf,
+        /// The folder to write them in.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Rewrite a log that was never finished (killed, power lost) as a finished MCAP file,
     /// keeping every whole chunk.
     Recover {
@@ -295,6 +304,19 @@ fn log_command(action: LogCmd) -> Result<()> {
                     export::export(&log, &topic, csv, &mut w)?;
                     std::io::Write::flush(&mut w)?;
                 }
+            }
+        }
+        LogCmd::Plot { file, out } => {
+            let log = FlightLog::open(&file)?;
+            let mut written = autopilot::flightlog::plot::write_figures(&log, &out)?;
+            let has_identify = log.topic("/excitation").next().is_some();
+            if has_identify {
+                written.extend(
+                    autopilot::flightlog::experiments::write_identification_figures(&log, &out)?,
+                );
+            }
+            for path in &written {
+                println!("{}", path.display());
             }
         }
         LogCmd::Recover { file, out } => {

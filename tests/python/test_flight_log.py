@@ -4,6 +4,9 @@ killed with SIGKILL leaves a file that `ballbot log info` and `ballbot log recov
 seeded runs give the same bytes; bad input gives a clear error, never a panic."""
 
 import json
+import struct
+import xml.etree.ElementTree as ET
+import zlib
 import os
 import pathlib
 import random
@@ -162,6 +165,41 @@ def test_identify_on_the_log_gives_the_runs_p(logs, tmp_path):
     assert [e["plane"] for e in run] == ["y"]
     assert offline[0]["plane"] == "y"
     assert offline[0]["p"] == run[0]["p"]
+
+
+FIGURES = ["y_reference", "xy_path", "u_mpc", "tilt", "identification_y_fit"]
+
+
+def png_pixels(path):
+    """The decompressed scanlines of a PNG, after checking its signature and chunks' CRCs."""
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", path
+    pos, idat, size = 8, b"", None
+    while pos < len(data):
+        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + length]
+        (crc,) = struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])
+        assert zlib.crc32(kind + body) == crc, (path, kind)
+        if kind == b"IHDR":
+            size = struct.unpack(">II", body[:8])
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + length
+    assert size is not None and size[0] >= 400 and size[1] >= 400, (path, size)
+    return zlib.decompress(idat)
+
+
+def test_log_plot_writes_the_papers_figures(logs, tmp_path):
+    ballbot("log", "plot", logs["pipeline"], "--out", tmp_path)
+    for name in FIGURES:
+        pixels = png_pixels(tmp_path / f"{name}.png")
+        # Not blank: a white page has one byte value (and the filter bytes).
+        assert len(set(pixels)) > 16, name
+        svg = ET.parse(tmp_path / f"{name}.svg").getroot()
+        assert svg.tag.endswith("svg"), name
+        drawn = [e for e in svg.iter() if e.tag.split("}")[-1] in ("polyline", "path", "line")]
+        assert len(drawn) > 5, name
+        assert any(e.tag.split("}")[-1] == "text" for e in svg.iter()), name
 
 
 def last_log_time_s(path):

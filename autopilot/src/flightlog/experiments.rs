@@ -51,3 +51,44 @@ pub fn identify_periods(log: &FlightLog) -> Result<Vec<Period>, LogError> {
     }
     Ok(periods)
 }
+
+/// The identification figures of the log's last IDENTIFY period (measured against simulated on
+/// the validation data, and the excited lines), PNG and SVG, identified again from the replayed
+/// recording with the parameters it ran with; the files written.
+///
+/// # Errors
+/// [`LogError`] as for [`identify_periods`], or when a figure cannot be drawn.
+pub fn write_identification_figures(
+    log: &FlightLog,
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, LogError> {
+    let Some(period) = identify_periods(log)?.pop() else {
+        return Ok(Vec::new());
+    };
+    let settings = crate::identify::IdentifySettings {
+        fit_min: period.params.get(crate::P::ID_FIT_MIN),
+        ..crate::identify::IdentifySettings::default()
+    };
+    let mut written = Vec::new();
+    for record in &period.experiment.planes {
+        let Ok(id) = crate::identify::identify_plane(
+            &period.experiment,
+            record,
+            &period.params,
+            &settings,
+            None,
+            None,
+        ) else {
+            continue;
+        };
+        for ext in ["png", "svg"] {
+            let files = crate::identify::write_plots(dir, ext, &period.experiment, record, &id)
+                .map_err(|e| LogError::Format {
+                    path: dir.to_path_buf(),
+                    what: e.to_string(),
+                })?;
+            written.extend(files);
+        }
+    }
+    Ok(written)
+}
