@@ -14,6 +14,7 @@ pub mod reader;
 pub mod recorder;
 pub mod recover;
 pub mod schema;
+mod worker;
 
 use std::path::{Path, PathBuf};
 
