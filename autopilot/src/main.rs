@@ -112,6 +112,10 @@ enum Cmd {
         /// (environment, default `logs/`) named by the start time and the mission.
         #[arg(long)]
         log: Option<String>,
+        /// Serve the run's channels over the Foxglove WebSocket protocol on ADDRESS
+        /// (default 127.0.0.1:8765): Foxglove shows the robot while it runs.
+        #[arg(long, num_args = 0..=1, default_missing_value = autopilot::flightlog::live::DEFAULT_ADDRESS)]
+        live: Option<String>,
     },
     /// Run against a board: the robot's microcontroller or the emulated one. With no scenario
     /// flag it stays disarmed.
@@ -161,6 +165,10 @@ enum Cmd {
         /// (environment, default `logs/`) named by the start time and the mission.
         #[arg(long)]
         log: Option<String>,
+        /// Serve the run's channels over the Foxglove WebSocket protocol on ADDRESS
+        /// (default 127.0.0.1:8765): Foxglove shows the robot while it runs.
+        #[arg(long, num_args = 0..=1, default_missing_value = autopilot::flightlog::live::DEFAULT_ADDRESS)]
+        live: Option<String>,
     },
     /// Identify the model again, offline, from a recorded IDENTIFY run (the experiment file
     /// `ballbot sitl --identify y --experiment FILE` or an IDENTIFY on the robot wrote).
@@ -484,6 +492,7 @@ fn main() -> Result<()> {
             gcs,
             gcs_key,
             log,
+            live,
         } => {
             let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
             let speed = speed.unwrap_or(if idle { Speed::Factor(1.0) } else { Speed::Max });
@@ -507,6 +516,7 @@ fn main() -> Result<()> {
                 interrupt: Some(on_ctrl_c()?),
                 gcs,
                 log: log_path(log.as_deref(), scenario.name()),
+                live,
             };
             let done = autopilot::sitl::run_sitl_full(&options)?;
             print_links(&done.links);
@@ -534,6 +544,7 @@ fn main() -> Result<()> {
             gcs,
             gcs_key,
             log,
+            live,
         } => {
             let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
             let address: link::Address = hal.parse()?;
@@ -603,8 +614,21 @@ fn main() -> Result<()> {
                     )
                 })
                 .transpose()?;
+            let live = live
+                .as_deref()
+                .map(|a| autopilot::flightlog::live::LiveView::start(&mut hub, a, &core))
+                .transpose()?;
+            if let Some(live) = &live {
+                eprintln!(
+                    "ballbot: live view on ws://{} (Foxglove WebSocket)",
+                    live.address()
+                );
+            }
             let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
             let links = stations.finish();
+            if let Some(live) = live {
+                live.finish();
+            }
             let log = recorder.map(|r| r.finish()).transpose()?;
             let summary = summary?;
             print_links(&links);

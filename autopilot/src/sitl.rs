@@ -41,6 +41,8 @@ pub struct SitlOptions {
     pub gcs: GcsOptions,
     /// Write the flight log (MCAP) here (none by default in the library; the CLI writes one).
     pub log: Option<PathBuf>,
+    /// Serve the live view (Foxglove WebSocket) on this address.
+    pub live: Option<String>,
 }
 
 impl Default for SitlOptions {
@@ -58,6 +60,7 @@ impl Default for SitlOptions {
             interrupt: None,
             gcs: GcsOptions::default(),
             log: None,
+            live: None,
         }
     }
 }
@@ -207,8 +210,22 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         )?),
         None => None,
     };
+    let live = options
+        .live
+        .as_deref()
+        .map(|address| crate::flightlog::live::LiveView::start(&mut hub, address, &core))
+        .transpose()?;
+    if let Some(live) = &live {
+        eprintln!(
+            "ballbot: live view on ws://{} (Foxglove WebSocket)",
+            live.address()
+        );
+    }
     let summary = run(&mut board, &mut core, &config, Some(&hub), |_, _| {});
     let links = stations.finish();
+    if let Some(live) = live {
+        live.finish();
+    }
     let log = recorder.map(|r| r.finish()).transpose();
     let summary = summary?;
     let log = log?;

@@ -9,6 +9,7 @@ pub mod command;
 pub mod experiments;
 pub mod export;
 pub mod info;
+pub mod live;
 pub mod plot;
 pub mod reader;
 pub mod recorder;

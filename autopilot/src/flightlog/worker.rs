@@ -59,8 +59,8 @@ pub(crate) struct Worker<S> {
 impl<S: Sink> Worker<S> {
     /// A worker writing to `sink`, starting from the core's parameters and models.
     pub(crate) fn new(sink: S, core: &Core) -> Self {
-        let models = [Plane::X, Plane::Y]
-            .map(|plane| core.lqr(plane).map(|d| (d.source.name(), d.model.p)));
+        let models =
+            [Plane::X, Plane::Y].map(|plane| core.lqr(plane).map(|d| (d.source.name(), d.model.p)));
         Self {
             writer: sink,
             buffer: Vec::with_capacity(4096),
@@ -75,7 +75,12 @@ impl<S: Sink> Worker<S> {
     }
 
     /// Serializes and puts one message.
-    fn put(&mut self, topic: Topic, time_us: u64, message: &impl Serialize) -> Result<(), LogError> {
+    fn put(
+        &mut self,
+        topic: Topic,
+        time_us: u64,
+        message: &impl Serialize,
+    ) -> Result<(), LogError> {
         self.buffer.clear();
         serde_json::to_writer(&mut self.buffer, message).map_err(|e| LogError::Format {
             path: "(message)".into(),
@@ -86,7 +91,11 @@ impl<S: Sink> Worker<S> {
     }
 
     /// Takes samples until the run ends (or `stop` is set and the queue is empty).
-    pub(crate) fn run(mut self, client: &HubClient, stop: &AtomicBool) -> Result<Done<S>, LogError> {
+    pub(crate) fn run(
+        mut self,
+        client: &HubClient,
+        stop: &AtomicBool,
+    ) -> Result<Done<S>, LogError> {
         loop {
             let sample = match client.samples.recv_timeout(Duration::from_millis(20)) {
                 Ok(sample) => sample,
@@ -337,4 +346,3 @@ fn thread_cpu_seconds() -> f64 {
         0.0
     }
 }
-
