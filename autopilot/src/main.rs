@@ -347,15 +347,24 @@ fn log_command(action: LogCmd) -> Result<()> {
 }
 
 fn init_tracing(verbose: u8) {
+    use tracing_subscriber::Layer;
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
     let level = match verbose {
         0 => tracing::Level::WARN,
         1 => tracing::Level::INFO,
         2 => tracing::Level::DEBUG,
         _ => tracing::Level::TRACE,
     };
-    tracing_subscriber::fmt()
-        .with_max_level(level)
+    // The terminal at the level asked for; the flight log's /log takes warnings and worse.
+    let terminal = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
+        .with_filter(tracing_subscriber::filter::LevelFilter::from_level(level));
+    tracing_subscriber::registry()
+        .with(terminal)
+        .with(autopilot::flightlog::trace::LogLayer {
+            max_level: tracing::Level::WARN,
+        })
         .init();
 }
 

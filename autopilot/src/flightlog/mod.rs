@@ -15,6 +15,7 @@ pub mod reader;
 pub mod recorder;
 pub mod recover;
 pub mod schema;
+pub mod trace;
 mod worker;
 
 use std::path::{Path, PathBuf};

@@ -54,6 +54,8 @@ pub(crate) struct Worker<S> {
     reasons: Vec<String>,
     last_time_us: u64,
     first_time_us: Option<u64>,
+    /// The process's tracing events.
+    traces: crossbeam_channel::Receiver<super::trace::TraceRecord>,
 }
 
 impl<S: Sink> Worker<S> {
@@ -71,6 +73,7 @@ impl<S: Sink> Worker<S> {
             reasons: Vec::new(),
             last_time_us: 0,
             first_time_us: None,
+            traces: super::trace::listen(),
         }
     }
 
@@ -152,6 +155,7 @@ impl<S: Sink> Worker<S> {
             Sample::Event(RunEvent::Ended(mode)) => {
                 self.flush_modes()?;
                 let t = self.last_time_us;
+                self.traces(t)?;
                 self.put(Topic::Run, t, &RunEndMsg::new(t, mode))
             }
         }
@@ -176,6 +180,7 @@ impl<S: Sink> Worker<S> {
             }
         }
         self.flush_modes()?;
+        self.traces(t)?;
         self.put(Topic::Sensors, t, &SensorsMsg::of(tick))?;
         self.put(Topic::StateX, t, &StateMsg::of(tick, 0))?;
         self.put(Topic::StateY, t, &StateMsg::of(tick, 1))?;
@@ -324,6 +329,17 @@ impl<S: Sink> Worker<S> {
             self.log(t, level::INFO, text)?;
         }
         self.reasons.clear();
+        Ok(())
+    }
+
+    /// The tracing events that came since the last tick, at vehicle time `t`.
+    fn traces(&mut self, t: u64) -> Result<(), LogError> {
+        while let Ok(trace) = self.traces.try_recv() {
+            let mut message = LogMsg::new(t, trace.level, trace.message);
+            message.file = trace.file;
+            message.line = trace.line;
+            self.put(Topic::Log, t, &message)?;
+        }
         Ok(())
     }
 
