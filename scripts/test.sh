@@ -23,4 +23,4 @@ fi
 # The binaries the interop tests start (the whole workspace at once: the same features as the
 # test build above, so nothing is compiled again).
 cargo build --quiet --profile test --workspace --bins
-BALLBOT_BIN_DIR="$PWD/target/debug" .venv/bin/python -m pytest -q tests/python tests/gcs
+BALLBOT_BIN_DIR="${CARGO_TARGET_DIR:-$PWD/target}/debug" .venv/bin/python -m pytest -q tests/python tests/gcs

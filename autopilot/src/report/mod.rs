@@ -178,7 +178,7 @@ pub struct Report {
     pub hub_dropped: u64,
     /// What each ground-station link counted (frames, bad frames, unsigned frames dropped).
     pub gcs: Vec<crate::gcs::LinkReport>,
-    /// Path of the flight log (none yet in this build).
+    /// Path of the flight log (MCAP), when one was written.
     pub log: Option<String>,
 }
 
