@@ -4,6 +4,8 @@
 # in .venv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The flight logs of the runs the tests start go here, not into the source tree.
+export LOG_DIR="${TMPDIR:-/tmp}/ballbot-test-logs"
 
 echo "== cargo fmt"
 cargo fmt --all -- --check

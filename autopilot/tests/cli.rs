@@ -3,8 +3,14 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
+/// Where the runs' flight logs go (not into the source tree).
+fn log_dir() -> PathBuf {
+    std::env::temp_dir().join("ballbot-cli-test-logs")
+}
+
 fn ballbot(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_ballbot"))
+        .env("LOG_DIR", log_dir())
         .args(args)
         .output()
         .expect("ballbot runs")
@@ -203,6 +209,8 @@ fn without_wall_clock(mut r: serde_json::Value) -> serde_json::Value {
         "mpc",
         "gcs",
         "hub_dropped",
+        // The flight log is named by the wall-clock start time.
+        "log",
     ] {
         r.as_object_mut().unwrap().remove(field);
     }
@@ -430,6 +438,7 @@ fn a_silent_board_is_reported_and_ctrl_c_still_ends_the_run() {
 fn interrupted_run(port: u16, path: &std::path::Path) -> Output {
     use std::io::BufRead;
     let mut child = Command::new(env!("CARGO_BIN_EXE_ballbot"))
+        .env("LOG_DIR", log_dir())
         .args([
             "run",
             "--hal",
