@@ -4,6 +4,8 @@
 # in .venv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The flight logs of the runs the tests start go here, not into the source tree.
+export LOG_DIR="${TMPDIR:-/tmp}/ballbot-test-logs"
 
 echo "== cargo fmt"
 cargo fmt --all -- --check
@@ -23,4 +25,4 @@ fi
 # The binaries the interop tests start (the whole workspace at once: the same features as the
 # test build above, so nothing is compiled again).
 cargo build --quiet --profile test --workspace --bins
-BALLBOT_BIN_DIR="$PWD/target/debug" .venv/bin/python -m pytest -q tests/python tests/gcs
+BALLBOT_BIN_DIR="${CARGO_TARGET_DIR:-$PWD/target}/debug" .venv/bin/python -m pytest -q tests/python tests/gcs

@@ -110,6 +110,14 @@ enum Cmd {
         /// messages other than HEARTBEAT and RADIO_STATUS are then dropped and counted.
         #[arg(long)]
         gcs_key: Option<PathBuf>,
+        /// Write the flight log (MCAP) to this file, or `none`; by default a file in LOG_DIR
+        /// (environment, default `logs/`) named by the start time and the mission.
+        #[arg(long)]
+        log: Option<String>,
+        /// Serve the run's channels over the Foxglove WebSocket protocol on ADDRESS
+        /// (default 127.0.0.1:8765): Foxglove shows the robot while it runs.
+        #[arg(long, num_args = 0..=1, default_missing_value = autopilot::flightlog::live::DEFAULT_ADDRESS)]
+        live: Option<String>,
     },
     /// Run against a board: the robot's microcontroller or the emulated one. With no mission
     /// and no shortcut flag it stays disarmed.
@@ -158,6 +166,14 @@ enum Cmd {
         /// messages other than HEARTBEAT and RADIO_STATUS are then dropped and counted.
         #[arg(long)]
         gcs_key: Option<PathBuf>,
+        /// Write the flight log (MCAP) to this file, or `none`; by default a file in LOG_DIR
+        /// (environment, default `logs/`) named by the start time and the mission.
+        #[arg(long)]
+        log: Option<String>,
+        /// Serve the run's channels over the Foxglove WebSocket protocol on ADDRESS
+        /// (default 127.0.0.1:8765): Foxglove shows the robot while it runs.
+        #[arg(long, num_args = 0..=1, default_missing_value = autopilot::flightlog::live::DEFAULT_ADDRESS)]
+        live: Option<String>,
     },
     /// Identify the model again, offline, from a recorded IDENTIFY run (the experiment file
     /// `ballbot sitl --identify y --experiment FILE` or an IDENTIFY on the robot wrote).
@@ -183,6 +199,17 @@ enum Cmd {
         /// The mission file.
         mission: PathBuf,
     },
+    /// Review a flight log (MCAP): info, export, recover.
+    Log {
+        #[command(subcommand)]
+        action: LogCmd,
+    },
+    /// Feed a log's sensor frames and commands through a fresh core with the logged
+    /// parameters and models, and check that its motor commands match the log's, one by one.
+    Replay {
+        /// The log (MCAP).
+        file: PathBuf,
+    },
     /// List the parameters (name, value, range, unit, description).
     Params {
         /// Read values from this file first.
@@ -194,16 +221,161 @@ enum Cmd {
     },
 }
 
+#[derive(Debug, Subcommand)]
+enum LogCmd {
+    /// Duration, channels with message counts and rates, the mode timeline, failsafes,
+    /// identification results and the mission.
+    Info {
+        /// The log.
+        file: PathBuf,
+    },
+    /// One channel as JSON lines (or CSV), to standard output or a file.
+    Export {
+        /// The log.
+        file: PathBuf,
+        /// The channel, e.g. /state/y.
+        #[arg(long)]
+        topic: String,
+        /// CSV (nested fields flattened) instead of JSON lines.
+        #[arg(long)]
+        csv: bool,
+        /// Write here instead of standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The paper's figures as PNG and SVG: y and its reference with the settling band, the
+    /// x-y path, u_mpc raw and filtered, the tilt, and the identification fit.
+    Plot {
+        /// The log.
+        file: PathBuf,
+        /// The folder to write them in.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Rewrite a log that was never finished (killed, power lost) as a finished MCAP file,
+    /// keeping every whole chunk.
+    Recover {
+        /// The log.
+        file: PathBuf,
+        /// The file to write (default: NAME.recovered.mcap beside it).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// Whether a file is a flight log (MCAP) rather than an experiment (JSON).
+fn is_flight_log(path: &std::path::Path) -> bool {
+    use std::io::Read;
+    let mut magic = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut magic))
+        .is_ok_and(|()| magic == *b"\x89MCAP0\r\n")
+}
+
+/// The log file of a run: `--log PATH | none`, else a file in `LOG_DIR` (default `logs/`).
+fn log_path(flag: Option<&str>, mission: &str) -> Option<PathBuf> {
+    let dir = std::env::var("LOG_DIR").ok();
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    autopilot::flightlog::LogTarget::of(flag, dir.as_deref()).path(mission, now)
+}
+
+/// What the recorder wrote, one line.
+fn print_log(log: Option<&autopilot::flightlog::RecorderReport>) {
+    if let Some(l) = log {
+        println!(
+            "  log: {} ({} messages, {:.1} MB, {} chunks, {} samples dropped, recorder CPU {:.2} s)",
+            l.path.display(),
+            l.messages,
+            l.bytes as f64 / 1e6,
+            l.chunks,
+            l.dropped,
+            l.cpu_seconds
+        );
+    }
+}
+
+/// `ballbot log ...`.
+fn log_command(action: LogCmd) -> Result<()> {
+    use autopilot::flightlog::{FlightLog, export, info, recover};
+    match action {
+        LogCmd::Info { file } => print!("{}", info::summary(&FlightLog::open(&file)?)?),
+        LogCmd::Export {
+            file,
+            topic,
+            csv,
+            out,
+        } => {
+            let log = FlightLog::open(&file)?;
+            match &out {
+                Some(path) => {
+                    let mut w = std::io::BufWriter::new(
+                        std::fs::File::create(path)
+                            .with_context(|| format!("cannot create {}", path.display()))?,
+                    );
+                    let n = export::export(&log, &topic, csv, &mut w)?;
+                    std::io::Write::flush(&mut w)?;
+                    eprintln!("{n} messages written to {}", path.display());
+                }
+                None => {
+                    let mut w = std::io::BufWriter::new(std::io::stdout().lock());
+                    export::export(&log, &topic, csv, &mut w)?;
+                    std::io::Write::flush(&mut w)?;
+                }
+            }
+        }
+        LogCmd::Plot { file, out } => {
+            let log = FlightLog::open(&file)?;
+            let mut written = autopilot::flightlog::plot::write_figures(&log, &out)?;
+            let has_identify = log.topic("/excitation").next().is_some();
+            if has_identify {
+                written.extend(
+                    autopilot::flightlog::experiments::write_identification_figures(&log, &out)?,
+                );
+            }
+            for path in &written {
+                println!("{}", path.display());
+            }
+        }
+        LogCmd::Recover { file, out } => {
+            let out = out.unwrap_or_else(|| recover::default_output(&file));
+            let done = recover::recover(&file, &out)?;
+            println!(
+                "{}: {} messages from {:.3} s to {:.3} s written to {}{}",
+                file.display(),
+                done.messages,
+                done.span.0,
+                done.span.1,
+                done.path.display(),
+                done.torn.map_or(String::new(), |t| format!(
+                    " (the input stopped at a torn record: {t})"
+                ))
+            );
+        }
+    }
+    Ok(())
+}
+
 fn init_tracing(verbose: u8) {
+    use tracing_subscriber::Layer;
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
     let level = match verbose {
         0 => tracing::Level::WARN,
         1 => tracing::Level::INFO,
         2 => tracing::Level::DEBUG,
         _ => tracing::Level::TRACE,
     };
-    tracing_subscriber::fmt()
-        .with_max_level(level)
+    // The terminal at the level asked for; the flight log's /log takes warnings and worse.
+    let terminal = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
+        .with_filter(tracing_subscriber::filter::LevelFilter::from_level(level));
+    tracing_subscriber::registry()
+        .with(terminal)
+        .with(autopilot::flightlog::trace::LogLayer {
+            max_level: tracing::Level::WARN,
+        })
         .init();
 }
 
@@ -369,6 +541,8 @@ fn main() -> Result<()> {
             save_model,
             gcs,
             gcs_key,
+            log,
+            live,
         } => {
             let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
             let speed = speed.unwrap_or(if idle { Speed::Factor(1.0) } else { Speed::Max });
@@ -380,6 +554,7 @@ fn main() -> Result<()> {
                 ),
             };
             let initial_tilt_deg = initial_tilt.map(|v| [v[0], v.get(1).copied().unwrap_or(0.0)]);
+            let mission_name = mission.name();
             let options = SitlOptions {
                 mission,
                 seed,
@@ -392,9 +567,12 @@ fn main() -> Result<()> {
                 export_qps,
                 interrupt: Some(on_ctrl_c()?),
                 gcs,
+                log: log_path(log.as_deref(), &mission_name),
+                live,
             };
             let done = autopilot::sitl::run_sitl_full(&options)?;
             print_links(&done.links);
+            print_log(done.log.as_ref());
             let report_data = &done.report;
             write_report(report_data, report.as_ref())?;
             if let Some(path) = &save_model {
@@ -419,6 +597,8 @@ fn main() -> Result<()> {
             report,
             gcs,
             gcs_key,
+            log,
+            live,
         } => {
             let gcs = gcs_options(&gcs, gcs_key.as_ref(), params.as_ref())?;
             let address: link::Address = hal.parse()?;
@@ -441,6 +621,7 @@ fn main() -> Result<()> {
                 "ballbot: {} on the board at {address} (Ctrl-C ends the run)",
                 mission.name()
             );
+            let log = log_path(log.as_deref(), &mission.name());
             let done = autopilot::robot::run_robot(autopilot::robot::RobotOptions {
                 address,
                 mission,
@@ -449,8 +630,11 @@ fn main() -> Result<()> {
                 experiment,
                 interrupt: Some(on_ctrl_c()?),
                 gcs,
+                log,
+                live,
             })?;
             print_links(&done.links);
+            print_log(done.log.as_ref());
             write_report(&done.report, report.as_ref())?;
             println!(
                 "  link: {} frames, {} bad frames, {} bytes skipped, {} sensor frames from another sender ignored",
@@ -490,11 +674,32 @@ fn main() -> Result<()> {
             params,
             save_model,
         } => {
-            let params = match &params {
-                Some(path) => Params::load(path)?,
-                None => Params::default(),
+            let given = params.as_ref().map(|path| Params::load(path)).transpose()?;
+            let (data, params) = if is_flight_log(&experiment) {
+                // A flight log: its IDENTIFY periods, with the parameters they ran with.
+                let log = autopilot::flightlog::FlightLog::open(&experiment)?;
+                let mut periods = autopilot::flightlog::experiments::identify_periods(&log)?;
+                let n = periods.len();
+                // The last period that excited the plane asked for (the check below names a
+                // plane no period has).
+                let at = periods
+                    .iter()
+                    .rposition(|p| {
+                        plane
+                            .as_ref()
+                            .is_none_or(|name| p.experiment.planes.iter().any(|r| &r.plane == name))
+                    })
+                    .unwrap_or(n - 1);
+                let period = periods.swap_remove(at);
+                println!(
+                    "{}: {n} IDENTIFY period(s); identifying the one that ended at {:.3} s",
+                    experiment.display(),
+                    period.t
+                );
+                (period.experiment, given.unwrap_or(period.params))
+            } else {
+                (Experiment::load(&experiment)?, given.unwrap_or_default())
             };
-            let data = Experiment::load(&experiment)?;
             if let Some(plane) = &plane
                 && !data.planes.iter().any(|r| &r.plane == plane)
             {
@@ -541,6 +746,37 @@ fn main() -> Result<()> {
                     }
                 }
                 println!("written to {}", dir.display());
+            }
+        }
+        Cmd::Log { action } => log_command(action)?,
+        Cmd::Replay { file } => {
+            let log = autopilot::flightlog::FlightLog::open(&file)?;
+            let done = autopilot::replay::replay(&log)?;
+            println!(
+                "{}: {} ticks replayed, {} commands fed, {} models installed, {} motor commands compared",
+                file.display(),
+                done.ticks,
+                done.commands,
+                done.models,
+                done.compared
+            );
+            match &done.first_difference {
+                None if done.matches() => println!("  every motor command matches the log"),
+                None => anyhow::bail!(
+                    "{}: {} ticks have no logged motor command to compare",
+                    file.display(),
+                    done.ticks - done.compared
+                ),
+                Some(d) => anyhow::bail!(
+                    "{}: the motor commands differ first at {:.3} s (tick {}): logged {:?} enable {}, replayed {:?} enable {}",
+                    file.display(),
+                    d.t,
+                    d.tick,
+                    d.logged.step_rate,
+                    d.logged.enable,
+                    d.replayed.step_rate,
+                    d.replayed.enable
+                ),
             }
         }
         Cmd::Params { params, save } => {

@@ -33,6 +33,10 @@ pub struct RobotOptions {
     pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
     /// Ground-station endpoints.
     pub gcs: GcsOptions,
+    /// Write the flight log here.
+    pub log: Option<PathBuf>,
+    /// Serve the live view (Foxglove WebSocket) at this address.
+    pub live: Option<String>,
 }
 
 /// What a run on a board leaves.
@@ -50,6 +54,8 @@ pub struct RobotRun {
     pub links: Vec<LinkReport>,
     /// What the mission did, when one ran.
     pub mission: Option<MissionReport>,
+    /// What the flight recorder wrote, when there was one.
+    pub log: Option<crate::flightlog::RecorderReport>,
 }
 
 /// Runs on the board until the mission and `duration` allow, or Ctrl-C.
@@ -85,6 +91,36 @@ pub fn run_robot(options: RobotOptions) -> anyhow::Result<RobotRun> {
     let mut hub = Hub::default();
     let stations = GroundStations::start(&options.gcs, &mut hub, core.params())
         .context("cannot open the ground-station endpoints")?;
+    // On the robot the tick never waits on the recorder: a full queue drops and counts.
+    let recorder = options
+        .log
+        .clone()
+        .map(|path| {
+            crate::flightlog::Recorder::start(
+                &mut hub,
+                crate::flightlog::RecorderSettings {
+                    path,
+                    lossless: false,
+                    metadata: std::collections::BTreeMap::from([
+                        ("mission".to_string(), options.mission.name()),
+                        ("board".to_string(), options.address.to_string()),
+                    ]),
+                },
+                &core,
+            )
+        })
+        .transpose()?;
+    let live = options
+        .live
+        .as_deref()
+        .map(|a| crate::flightlog::live::LiveView::start(&mut hub, a, &core))
+        .transpose()?;
+    if let Some(live) = &live {
+        eprintln!(
+            "ballbot: live view on ws://{} (Foxglove WebSocket)",
+            live.address()
+        );
+    }
     let (mission_run, mut port) = match mission {
         Some((mission, args)) => {
             let (run, port) = MissionRun::start(mission, args, false, models);
@@ -109,6 +145,10 @@ pub fn run_robot(options: RobotOptions) -> anyhow::Result<RobotRun> {
         progress.finish();
     }
     let links = stations.finish();
+    if let Some(live) = live {
+        live.finish();
+    }
+    let log = recorder.map(|r| r.finish()).transpose()?;
     let summary = summary?;
     let mut report = Report::of_run(
         &summary,
@@ -118,6 +158,7 @@ pub fn run_robot(options: RobotOptions) -> anyhow::Result<RobotRun> {
         &options.address.to_string(),
     );
     report.gcs = links.clone();
+    report.log = log.as_ref().map(|l| l.path.display().to_string());
     report.mission_run = mission_report.as_ref().map(Into::into);
     Ok(RobotRun {
         report,
@@ -126,5 +167,6 @@ pub fn run_robot(options: RobotOptions) -> anyhow::Result<RobotRun> {
         link: board.stats(),
         links,
         mission: mission_report,
+        log,
     })
 }

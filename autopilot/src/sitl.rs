@@ -94,6 +94,10 @@ pub struct SitlOptions {
     pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
     /// Ground-station endpoints (none by default in the library; the CLI opens one).
     pub gcs: GcsOptions,
+    /// Write the flight log (MCAP) here (none by default in the library; the CLI writes one).
+    pub log: Option<PathBuf>,
+    /// Serve the live view (Foxglove WebSocket) on this address.
+    pub live: Option<String>,
 }
 
 impl Default for SitlOptions {
@@ -110,6 +114,8 @@ impl Default for SitlOptions {
             export_qps: None,
             interrupt: None,
             gcs: GcsOptions::default(),
+            log: None,
+            live: None,
         }
     }
 }
@@ -135,6 +141,9 @@ pub enum SitlError {
     /// A ground-station endpoint.
     #[error("ground-station link: {0}")]
     Gcs(#[from] link::LinkError),
+    /// The flight log.
+    #[error("flight log: {0}")]
+    Log(#[from] crate::flightlog::LogError),
 }
 
 /// A lockstep run that balances, excites `planes` (x, y), records the IDENTIFY run into
@@ -193,6 +202,8 @@ pub struct SitlRun {
     pub links: Vec<LinkReport>,
     /// What the mission did, when one ran.
     pub mission: Option<MissionReport>,
+    /// What the flight recorder wrote, when there was one.
+    pub log: Option<crate::flightlog::RecorderReport>,
 }
 
 /// Runs SITL and returns its report.
@@ -252,6 +263,39 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
     let mut board = SimBoard::new(plant);
     let mut hub = Hub::default();
     let stations = GroundStations::start(&options.gcs, &mut hub, core.params())?;
+    let plant_name = options
+        .plant
+        .as_ref()
+        .map_or("default".to_string(), |p| p.display().to_string());
+    let recorder = match &options.log {
+        Some(path) => Some(crate::flightlog::Recorder::start(
+            &mut hub,
+            crate::flightlog::RecorderSettings {
+                path: path.clone(),
+                // Lockstep at full speed: the run waits for the recorder, the log is complete.
+                lossless: options.speed == Speed::Max,
+                metadata: BTreeMap::from([
+                    ("seed".to_string(), options.seed.to_string()),
+                    ("mission".to_string(), options.mission.name()),
+                    ("plant".to_string(), plant_name.clone()),
+                    ("board".to_string(), "sitl".to_string()),
+                ]),
+            },
+            &core,
+        )?),
+        None => None,
+    };
+    let live = options
+        .live
+        .as_deref()
+        .map(|address| crate::flightlog::live::LiveView::start(&mut hub, address, &core))
+        .transpose()?;
+    if let Some(live) = &live {
+        eprintln!(
+            "ballbot: live view on ws://{} (Foxglove WebSocket)",
+            live.address()
+        );
+    }
     // SITL is in lockstep with its mission: vehicle time stands still while the script runs.
     let (mission_run, mut port) = match mission {
         Some((mission, args)) => {
@@ -280,11 +324,12 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         progress.finish();
     }
     let links = stations.finish();
+    if let Some(live) = live {
+        live.finish();
+    }
+    let log = recorder.map(|r| r.finish()).transpose();
     let summary = summary?;
-    let plant_name = options
-        .plant
-        .as_ref()
-        .map_or("default".to_string(), |p| p.display().to_string());
+    let log = log?;
     let mut report = Report::of_run(
         &summary,
         &core,
@@ -299,6 +344,7 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         p: truth.paper_parameters(),
     };
     report.gcs = links.clone();
+    report.log = log.as_ref().map(|l| l.path.display().to_string());
     report.truth = Some(BTreeMap::from([
         ("x".to_string(), truth_plane.clone()),
         ("y".to_string(), truth_plane),
@@ -309,5 +355,6 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         params: core.params().clone(),
         links,
         mission: mission_report,
+        log,
     })
 }

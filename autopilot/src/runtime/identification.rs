@@ -96,6 +96,12 @@ impl Identifier {
         }
     }
 
+    /// Takes the recording so far (IDENTIFY is done), for a caller that identifies it itself
+    /// (a mission, or `ballbot identify` on a flight log).
+    pub fn take_recording(&mut self) -> Option<Experiment> {
+        self.recording.take()
+    }
+
     /// IDENTIFY is done: save the recording if asked and start identifying it.
     pub fn start(&mut self, params: &Params, config: &IdentifyConfig) {
         let Some(experiment) = self.recording.take() else {
@@ -108,11 +114,6 @@ impl Identifier {
         }
         self.spawn(Arc::new(experiment), params, config);
         self.for_mission = false;
-    }
-
-    /// The finished recording, for a mission that identifies it itself.
-    pub fn take_recording(&mut self) -> Option<Experiment> {
-        self.recording.take()
     }
 
     /// Starts identifying a mission's recording; the mission takes the result.

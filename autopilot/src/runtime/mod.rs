@@ -20,7 +20,7 @@ use crate::mode::{Command, Event, Events, Mode, Outcome};
 use crate::stats::{Magnitude, TickTimes};
 use crate::{Core, TickOutput};
 
-pub use identification::{IdentifyOutcome, WorkerResult};
+pub use identification::{Identifier, IdentifyOutcome, WorkerResult};
 pub use models::{ModelsError, design_plane, install_known_models, install_model, redesign};
 pub use pacing::{Pacer, Speed};
 pub use schedule::{Schedule, Scheduled};
@@ -195,17 +195,26 @@ fn publish_tick(
     tick_us: f64,
     tick_period: f64,
     board: BoardLink,
+    core: &Core,
 ) {
     let Some(hub) = hub else {
         return;
     };
     publish_events(Some(hub), out.telemetry.time_us, &out.events);
+    // The solves of this tick (a plane's last solve stays until its next one).
+    let mpc = [hal::Plane::X, hal::Plane::Y].map(|plane| {
+        core.last_mpc(plane)
+            .filter(|m| m.time_us == out.telemetry.time_us)
+    });
     hub.publish(&Sample::Tick(TickSample {
         telemetry: out.telemetry,
         sensors: frame.status,
         tick_us: tick_us as f32,
         budget_us: (tick_period * 1e6) as f32,
         board,
+        frame: *frame,
+        motor: out.motor,
+        mpc,
     }));
 }
 
@@ -386,11 +395,13 @@ pub fn run_with_mission(
                 stats.sent(&out.motor);
                 // The clients see the disarm too (their last heartbeat says disarmed).
                 let link = board_link(board, stats.frame_timeouts);
-                publish_tick(hub, &frame, &out, 0.0, tick_period, link);
+                publish_tick(hub, &frame, &out, 0.0, tick_period, link, core);
             }
             refuse_requests(hub, "the run has ended");
             break;
         }
+        // The frame's vehicle time: what the core's references are timed in.
+        let now_us = core.vehicle_time_us(&frame);
         let mission_commands: &[Command] = match mission.as_deref_mut() {
             Some(port) => {
                 let mut env = mission::Env {
@@ -399,7 +410,7 @@ pub fn run_with_mission(
                     hub,
                     identify: &config.identify,
                 };
-                port.before_tick(t, frame.time_us, core, &mut env, &mut inbox.queued)
+                port.before_tick(t, now_us, core, &mut env, &mut inbox.queued)
             }
             None => &[],
         };
@@ -433,7 +444,7 @@ pub fn run_with_mission(
             redesign(core);
         }
         let link = board_link(board, stats.frame_timeouts);
-        publish_tick(hub, &frame, &out, tick_us, tick_period, link);
+        publish_tick(hub, &frame, &out, tick_us, tick_period, link, core);
         if let Some(port) = mission.as_deref_mut() {
             let mut env = mission::Env {
                 identifier: &mut identifier,
