@@ -481,8 +481,13 @@ fn shortcut_of(
 }
 
 /// A path spec with its text (the mission gets the text).
+/// The path is checked against the reference's own limits here, before anything runs.
 fn track_arg(text: &str) -> std::result::Result<(TrackSpec, String), String> {
-    Ok((text.parse::<TrackSpec>()?, text.to_string()))
+    let spec = text.parse::<TrackSpec>()?;
+    if let Some(problem) = spec.reference(0.0).problem() {
+        return Err(format!("`{text}`: {problem}"));
+    }
+    Ok((spec, text.to_string()))
 }
 
 /// How a mission ended, as the command's result: a failure is an error (after the report).

@@ -25,10 +25,18 @@ fn config() -> RunConfig {
     }
 }
 
-#[test]
-fn a_ground_station_disarm_ends_a_wait_of_a_minute_within_one_tick() {
-    // GIVEN a mission that arms and waits a minute, and a ground station that disarms the
-    // robot once it sees 5 s of vehicle time
+/// What a ground-station takeover left: when its command was carried out, the mission's
+/// report, the mode the run ended in, and the run's length.
+struct Takeover {
+    at: f64,
+    report: autopilot::mission::MissionReport,
+    final_mode: autopilot::Mode,
+    sim_seconds: f64,
+}
+
+/// A mission that arms and waits a minute, and a ground station that sends `command` once it
+/// sees 5 s of vehicle time.
+fn ground_station_takes_over(command: Command) -> Takeover {
     let text = "wait(0.2);\narm();\nwait(60);\nlog(\"never\");\n";
     let mission = Mission::parse("wait.rhai", text, None, Limits::default()).unwrap();
     let mut core = Core::new(Params::default());
@@ -37,25 +45,26 @@ fn a_ground_station_disarm_ends_a_wait_of_a_minute_within_one_tick() {
     let station = hub.connect(100_000);
     let gcs = std::thread::spawn(move || {
         let mut sent = false;
-        let mut disarmed_at = None;
+        let mut carried_out = None;
         for sample in station.samples.iter() {
             match sample {
                 Sample::Tick(tick) if !sent && tick.telemetry.time_us >= 5_000_000 => {
-                    station.commander.notify(Command::Disarm).unwrap();
+                    station.commander.notify(command).unwrap();
                     sent = true;
                 }
                 Sample::Event(RunEvent::Core {
                     t_us,
-                    event: Event::Accepted(Command::Disarm),
-                }) => disarmed_at = disarmed_at.or(Some(t_us as f64 * 1e-6)),
+                    event: Event::Accepted(accepted),
+                }) if accepted == command => {
+                    carried_out = carried_out.or(Some(t_us as f64 * 1e-6));
+                }
                 Sample::Event(RunEvent::Ended(_)) => break,
                 _ => {}
             }
         }
-        disarmed_at
+        carried_out
     });
     let (mission_run, mut port) = MissionRun::start(mission, Map::new(), true, [false; 2]);
-    // WHEN the run goes
     let summary = run_with_mission(
         &mut board,
         &mut core,
@@ -68,11 +77,27 @@ fn a_ground_station_disarm_ends_a_wait_of_a_minute_within_one_tick() {
     drop(port);
     let report = mission_run.finish();
     drop(hub);
-    let disarmed_at = gcs
+    let at = gcs
         .join()
         .unwrap()
-        .expect("the ground station's disarm was carried out");
-    // THEN the mission was aborted, naming the ground station, at the disarm's tick
+        .expect("the ground station's command was carried out");
+    Takeover {
+        at,
+        report,
+        final_mode: summary.final_mode,
+        sim_seconds: summary.sim_seconds,
+    }
+}
+
+fn ends_the_wait_within_one_tick(command: Command, mode_after: autopilot::Mode) {
+    // GIVEN a mission in a wait of a minute, WHEN a ground station takes over
+    let Takeover {
+        at,
+        report,
+        final_mode,
+        sim_seconds,
+    } = ground_station_takes_over(command);
+    // THEN the mission was aborted, naming the ground station, at the command's tick
     let MissionEnd::Aborted(why) = &report.end else {
         panic!("expected an abort, got {:?}", report.end);
     };
@@ -80,15 +105,28 @@ fn a_ground_station_disarm_ends_a_wait_of_a_minute_within_one_tick() {
     let wait = report.steps.last().expect("the aborted wait is journaled");
     assert_eq!(wait.line, 3);
     assert!(
-        (wait.time - disarmed_at).abs() <= TICK + 1e-9,
-        "the wait ended at {} s, the disarm was at {disarmed_at} s",
+        (wait.time - at).abs() <= TICK + 1e-9,
+        "the wait ended at {} s, the command was carried out at {at} s",
         wait.time
     );
-    assert!(disarmed_at < 60.0);
+    assert!(at < 60.0);
     // ...the robot stays as the ground station left it, and the run ends 5 s later
-    assert!(!core.armed());
-    assert!(summary.sim_seconds < disarmed_at + 5.0 + 3.0 * TICK);
+    assert_eq!(final_mode, mode_after);
+    assert!(sim_seconds < at + 5.0 + 3.0 * TICK);
     assert!(!report.steps.iter().any(|s| s.call.contains("never")));
+}
+
+#[test]
+fn a_ground_station_mode_change_ends_a_wait_of_a_minute_within_one_tick() {
+    ends_the_wait_within_one_tick(
+        Command::SetMode(autopilot::Mode::Identify),
+        autopilot::Mode::Identify,
+    );
+}
+
+#[test]
+fn a_ground_station_disarm_ends_a_wait_of_a_minute_within_one_tick() {
+    ends_the_wait_within_one_tick(Command::Disarm, autopilot::Mode::Idle);
 }
 
 #[test]
