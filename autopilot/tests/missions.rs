@@ -220,3 +220,25 @@ fn the_operation_limit_is_the_mis_ops_parameter() {
     assert!(out.status.success(), "{}", stderr(&out));
     assert_eq!(r["mission_run"]["end"], "completed");
 }
+
+#[test]
+fn a_loop_of_calls_refused_at_once_is_still_an_endless_loop() {
+    // GIVEN a mission that retries a refused call forever: no vehicle time passes
+    let file = mission(
+        "retry-forever.rhai",
+        "wait(0.2);\narm();\nloop { try { mode(\"WARP\") } catch { } }\n",
+    );
+    let (out, r) = sitl(file.to_str().unwrap(), &[], "retry-forever.json");
+    // THEN the operation limit stops it, and the robot balances
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("MIS_OPS"), "{}", stderr(&out));
+    assert_eq!(r["final_mode"], "BALANCE");
+    // ...and the shipped shortcut missions run as files too, with their defaults
+    let (out, r) = sitl(
+        &shipped("balance.rhai"),
+        &["--duration", "5"],
+        "balance-file.json",
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(r["final_mode"], "BALANCE");
+}

@@ -85,14 +85,19 @@ impl Shared {
         let position = ctx.call_position();
         let line = position.line().unwrap_or(0);
         self.journal.begin(line, call);
-        let (result, time) = {
+        let (result, before, time) = {
             let mut vehicle = self.vehicle();
+            let before = vehicle.state().time;
             let result = f(vehicle.as_mut());
-            (result, vehicle.state().time)
+            (result, before, vehicle.state().time)
         };
         let changes = match kind {
+            // The budget starts again only when vehicle time moved: a call refused at once, or
+            // a wait already due, lets no time pass, so a loop of them is still an endless loop.
             Kind::Waits { changes } => {
-                self.budget.vehicle_called();
+                if time > before {
+                    self.budget.vehicle_called();
+                }
                 changes
             }
             Kind::Instant { changes } => changes,
@@ -176,14 +181,21 @@ fn plane_of(id: &Identified, name: &str) -> Dynamic {
         .map_or(Dynamic::UNIT, plane_model_map)
 }
 
-/// A file name the mission may write: relative, inside the working directory.
+/// A file the mission may write: a plain `.toml` file name in the working directory (no
+/// folder, no `..`, not a link), so a script cannot overwrite anything but parameter files.
 fn file_name(function: &str, value: &Dynamic) -> Result<std::path::PathBuf, String> {
     let name = text(function, "file", value)?;
     let path = Path::new(&name);
-    if name.is_empty() || !path.components().all(|c| matches!(c, Component::Normal(_))) {
+    let plain = path.components().count() == 1
+        && path.components().all(|c| matches!(c, Component::Normal(_)));
+    if !plain || !name.ends_with(".toml") || name.starts_with('.') {
         return Err(format!(
-            "{function}: `file` must be a relative path without `..`, not \"{name}\""
+            "{function}: `file` must be a plain file name ending in .toml (written in the \
+             working directory), not \"{name}\""
         ));
+    }
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Err(format!("{function}: `{name}` is a link: refused"));
     }
     Ok(path.to_path_buf())
 }

@@ -208,7 +208,10 @@ impl Mission {
         let mut scope = Scope::new();
         scope.push_constant("args", Dynamic::from_map(args));
         match engine.run_ast_with_scope(&mut scope, &self.ast) {
-            Ok(()) => MissionEnd::Completed,
+            Ok(()) => match shared.vehicle.lock().ok().and_then(|v| v.aborted()) {
+                Some(why) => MissionEnd::Aborted(why),
+                None => MissionEnd::Completed,
+            },
             Err(error) => self.ended_by(*error, budget.stopped()),
         }
     }

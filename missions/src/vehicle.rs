@@ -272,6 +272,12 @@ pub trait Vehicle: Send {
     /// # Errors
     /// [`VehicleError::Refused`] when there is no model or the file cannot be written.
     fn save_model(&mut self, file: &Path) -> Result<String, VehicleError>;
+
+    /// Why the mission was aborted, if it was (a call that cannot fail, such as `log`, may
+    /// have met the abort).
+    fn aborted(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A vehicle that refuses everything (for checking a mission without one).

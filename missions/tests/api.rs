@@ -114,12 +114,20 @@ fn bad_arguments_name_the_function_and_the_argument_at_the_call() {
             "use_model: `result` must be what identify() returned, not i64",
         ),
         (
-            "save_model(\"../m.params\")",
-            "save_model: `file` must be a relative path without `..`, not \"../m.params\"",
+            "save_model(\"../m.toml\")",
+            "save_model: `file` must be a plain file name ending in .toml",
+        ),
+        (
+            "save_model(\"sub/m.toml\")",
+            "save_model: `file` must be a plain file name ending in .toml",
+        ),
+        (
+            "save_model(\".git/config\")",
+            "save_model: `file` must be a plain file name ending in .toml",
         ),
         (
             "save_model(\"/tmp/m\")",
-            "save_model: `file` must be a relative path",
+            "save_model: `file` must be a plain file name ending in .toml",
         ),
     ];
     for (call, expected) in cases {
@@ -354,7 +362,7 @@ let id = identify(r);
 use_model(id);
 log(state().mode);
 smooth_step(#{axis: \"x\", distance: 0.2});
-save_model(\"model.params\");
+save_model(\"model.toml\");
 mode(\"LQR\");
 try { mode(\"WARP\") } catch { }
 ",
@@ -383,12 +391,7 @@ try { mode(\"WARP\") } catch { }
                 "smooth_step(#{\"axis\": \"x\", \"distance\": 0.2})".into(),
                 ok.clone()
             ),
-            (
-                at(803),
-                10,
-                "save_model(\"model.params\")".into(),
-                ok.clone()
-            ),
+            (at(803), 10, "save_model(\"model.toml\")".into(), ok.clone()),
             (at(804), 11, "mode(\"LQR\")".into(), ok.clone()),
             (at(804), 12, "mode(\"WARP\")".into(), "no mode WARP".into()),
         ]

@@ -64,6 +64,9 @@ impl MissionRun {
         let thread_journal = journal.clone();
         let thread = std::thread::Builder::new()
             .name("mission".to_string())
+            // Room for the deepest recursion MIS_CALL_DEPTH allows: the engine's "stack
+            // overflow" error comes before the thread's own stack runs out.
+            .stack_size(64 << 20)
             .spawn(move || {
                 let vehicle = LinkedVehicle::new(calls_tx.clone(), answers_rx, models);
                 let end = mission.run(Box::new(vehicle), args, &thread_journal);

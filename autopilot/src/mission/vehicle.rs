@@ -224,6 +224,10 @@ impl Vehicle for LinkedVehicle {
         let _ = self.ask(Call::Log(text.to_string()));
     }
 
+    fn aborted(&self) -> Option<String> {
+        self.aborted.clone()
+    }
+
     fn save_model(&mut self, file: &Path) -> Result<String, VehicleError> {
         let Some(outcomes) = self.used.clone() else {
             return Err(VehicleError::Refused(

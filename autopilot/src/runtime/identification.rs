@@ -127,6 +127,11 @@ impl Identifier {
         self.for_mission = true;
     }
 
+    /// The mission is gone: the run collects the worker's result itself.
+    pub fn hand_back(&mut self) {
+        self.for_mission = false;
+    }
+
     /// Whether the running worker (if any) is a mission's.
     pub fn for_mission(&self) -> bool {
         self.worker.is_some() && self.for_mission

@@ -21,7 +21,7 @@ use missions::{Excitation, MissionEnd, PathSpec, PlaneState, VehicleState};
 use crate::design::ModelSource;
 use crate::hub::{Hub, RunEvent, Sample};
 use crate::mission::protocol::{Answer, Call, Reply};
-use crate::mode::{Command, Event, Mode, Outcome};
+use crate::mode::{Command, Event, FailsafeAction, Mode, Outcome};
 use crate::model::PlanarModel;
 use crate::mpc::reference::Reference;
 use crate::mpc::track_spec::TrackSpec;
@@ -216,7 +216,13 @@ impl MissionPort {
             Call::Arm => self.send(&[Command::Arm], Then::Answer),
             Call::Disarm => self.send(&[Command::Disarm], Then::Answer),
             Call::SetMode(mode) => self.send(&[Command::SetMode(mode)], Then::Answer),
-            Call::SetParam(p, v) => self.send(&[Command::SetParam(p, v)], Then::Answer),
+            Call::SetParam(p, v) => {
+                // The declaration's range and the rules between parameters, named.
+                match core.params().clone().set_checked(p, v) {
+                    Ok(()) => self.send(&[Command::SetParam(p, v)], Then::Answer),
+                    Err(e) => self.answer(Reply::Refused(e.to_string()), t, core),
+                }
+            }
             Call::Until(at) if t >= at - 1e-9 => self.answer(Reply::Done, t, core),
             Call::Until(at) => self.pending = Pending::Until(at),
             Call::NextTick(deadline) if t >= deadline - 1e-9 => {
@@ -324,6 +330,10 @@ impl MissionPort {
             self.aborted = Some(why);
         }
         if let Some(why) = self.aborted.clone() {
+            if self.pending == Pending::Identifying {
+                // The run collects the worker's result for its report.
+                env.identifier.hand_back();
+            }
             if !matches!(self.pending, Pending::Running | Pending::Ended) {
                 self.pending = Pending::Running;
                 self.answer(Reply::Aborted(why), t, core);
@@ -456,12 +466,18 @@ impl MissionPort {
         let awaiting_recording = self.awaits_recording();
         for event in out.events.iter() {
             match event {
-                Event::Failsafe(kind, action) => {
+                // A failsafe that only reports (or zeroes one command) leaves the mode alone.
+                Event::Failsafe(kind, action)
+                    if !matches!(action, FailsafeAction::Report | FailsafeAction::ZeroCommand) =>
+                {
                     return Some(format!("failsafe {kind:?} ({action:?})"));
                 }
                 Event::ModeChanged { from, to } => {
-                    let identify_done =
-                        *from == Mode::Identify && *to == Mode::Balance && awaiting_recording;
+                    // IDENTIFY's own return to BALANCE at the end of its recording.
+                    let identify_done = *from == Mode::Identify
+                        && *to == Mode::Balance
+                        && (awaiting_recording
+                            || out.events.iter().any(|e| *e == Event::IdentifyDone));
                     if !mine && !identify_done {
                         return Some(format!(
                             "the mode changed from {} to {}",
@@ -482,7 +498,11 @@ impl MissionPort {
             return;
         }
         let Some(why) = events.iter().find_map(|e| match e {
-            Event::Failsafe(kind, action) => Some(format!("failsafe {kind:?} ({action:?})")),
+            Event::Failsafe(kind, action)
+                if !matches!(action, FailsafeAction::Report | FailsafeAction::ZeroCommand) =>
+            {
+                Some(format!("failsafe {kind:?} ({action:?})"))
+            }
             _ => None,
         }) else {
             return;
@@ -530,11 +550,11 @@ fn safe_mode(core: &Core) -> Option<Mode> {
     if !core.armed() || core.mode() == Mode::Fallen {
         return None;
     }
-    let target = if Plane::BOTH.iter().all(|p| core.lqr(*p).is_some()) {
-        Mode::Lqr
-    } else {
-        Mode::Balance
-    };
+    // The core's own rule: LQR with any plane's accepted (stabilising) model.
+    let accepted = Plane::BOTH
+        .iter()
+        .any(|p| core.lqr(*p).is_some_and(|d| d.max_abs_eig < 1.0));
+    let target = if accepted { Mode::Lqr } else { Mode::Balance };
     (core.mode() != target && !(core.mode() == Mode::Lqr && target == Mode::Balance))
         .then_some(target)
 }

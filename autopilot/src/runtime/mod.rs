@@ -458,9 +458,12 @@ pub fn run_with_mission(
         if !identifier.for_mission()
             && let Some(result) = identifier.finished(config.identify.wait)
         {
+            // Under a running mission the mission decides the modes.
+            let mission_running = mission.as_ref().is_some_and(|m| m.end().is_none());
             if let WorkerResult::Done(outcomes) = &result
                 && identification::adopt(core, outcomes)
                 && let Some(mode) = config.identify.then
+                && !mission_running
             {
                 inbox.queued.push(Command::SetMode(mode));
             }
