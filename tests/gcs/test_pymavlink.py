@@ -255,6 +255,9 @@ def test_mission_is_flown(tracking_vehicle):
 
     closest = [math.inf] * len(wps)
     reached = []
+    # The closest approach is seen through the position samples: between two of them the ball
+    # moves up to `step`, so a sample can be up to half of it farther than the ball came.
+    step, last = 0.0, None
     deadline = time.monotonic() + 90.0
     while len(reached) < len(wps):
         left = deadline - time.monotonic()
@@ -265,6 +268,9 @@ def test_mission_is_flown(tracking_vehicle):
                         f"closest approach (m) {closest}")
         t = m.get_type()
         if t == "LOCAL_POSITION_NED":
+            if last is not None:
+                step = max(step, math.hypot(m.x - last.x, m.y - last.y))
+            last = m
             for i, (x, y) in enumerate(wps):
                 closest[i] = min(closest[i], math.hypot(m.x - x, m.y - y))
         elif t == "MISSION_ITEM_REACHED":
@@ -277,8 +283,11 @@ def test_mission_is_flown(tracking_vehicle):
         x, y = wps[-1]
         closest[-1] = min(closest[-1], math.hypot(m.x - x, m.y - y))
     assert reached == list(range(len(wps))), f"MISSION_ITEM_REACHED in order: {reached}"
+    # Within MIS_ACC_RAD (5 cm), to the resolution of the samples.
     for i, d in enumerate(closest):
-        assert d <= 0.05, f"waypoint {i} {wps[i]} passed at {d * 100:.1f} cm (closest approach)"
+        assert d <= 0.05 + step / 2, \
+            f"waypoint {i} {wps[i]} passed at {d * 100:.1f} cm (closest approach; samples " \
+            f"{step * 100:.1f} cm apart at most)"
     hb = v.disarm()
     assert hb.custom_mode == IDLE
 
