@@ -9,6 +9,7 @@ pub mod conditioning;
 pub mod control;
 pub mod core;
 pub mod design;
+pub mod flight;
 pub mod flightlog;
 pub mod gcs;
 pub mod hub;

@@ -204,6 +204,17 @@ impl Default for Params {
     }
 }
 
+/// `ID_PLANES`'s value for the planes x, y it excites (1 x, 2 y, 3 both).
+pub fn id_planes_code(planes: [bool; 2]) -> f64 {
+    f64::from(u8::from(planes[0]) + 2 * u8::from(planes[1]))
+}
+
+/// The planes x, y an `ID_PLANES` value excites.
+pub fn id_planes_of(code: f64) -> [bool; 2] {
+    let code = code.round() as u32;
+    [code & 1 != 0, code & 2 != 0]
+}
+
 impl Params {
     /// The value of a parameter.
     pub fn get(&self, p: P) -> f64 {

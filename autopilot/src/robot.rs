@@ -7,10 +7,10 @@ use std::time::Duration;
 
 use hal::MavlinkBoard;
 
-use crate::gcs::{GcsOptions, GroundStations, LinkReport};
-use crate::hub::Hub;
-use crate::mission::progress::Progress;
-use crate::mission::{MissionReport, MissionRun};
+use crate::flight::{Clients, Flight, fly};
+use crate::flightlog::RecorderSettings;
+use crate::gcs::{GcsOptions, LinkReport};
+use crate::mission::MissionReport;
 use crate::report::Report;
 use crate::runtime::{IdentifyConfig, RunConfig, RunSummary, Speed, install_known_models};
 use crate::sitl::MissionChoice;
@@ -88,68 +88,34 @@ pub fn run_robot(options: RobotOptions) -> anyhow::Result<RobotRun> {
         export_qps: None,
         interrupt: options.interrupt.clone(),
     };
-    let mut hub = Hub::default();
-    let stations = GroundStations::start(&options.gcs, &mut hub, core.params())
-        .context("cannot open the ground-station endpoints")?;
     // On the robot the tick never waits on the recorder: a full queue drops and counts.
-    let recorder = options
-        .log
-        .clone()
-        .map(|path| {
-            crate::flightlog::Recorder::start(
-                &mut hub,
-                crate::flightlog::RecorderSettings {
-                    path,
-                    lossless: false,
-                    metadata: std::collections::BTreeMap::from([
-                        ("mission".to_string(), options.mission.name()),
-                        ("board".to_string(), options.address.to_string()),
-                    ]),
-                },
-                &core,
-            )
-        })
-        .transpose()?;
-    let live = options
-        .live
-        .as_deref()
-        .map(|a| crate::flightlog::live::LiveView::start(&mut hub, a, &core))
-        .transpose()?;
-    if let Some(live) = &live {
-        eprintln!(
-            "ballbot: live view on ws://{} (Foxglove WebSocket)",
-            live.address()
-        );
-    }
-    let (mission_run, mut port) = match mission {
-        Some((mission, args)) => {
-            let (run, port) = MissionRun::start(mission, args, false, models);
-            (Some(run), Some(port))
-        }
-        None => (None, None),
-    };
-    let progress = mission_run
-        .as_ref()
-        .map(|run| Progress::start(hub.connect(64), run.journal().clone()));
-    let summary = crate::runtime::run_with_mission(
+    let log = options.log.clone().map(|path| RecorderSettings {
+        path,
+        lossless: false,
+        metadata: std::collections::BTreeMap::from([
+            ("mission".to_string(), options.mission.name()),
+            ("board".to_string(), options.address.to_string()),
+        ]),
+    });
+    let Flight {
+        summary,
+        links,
+        mission: mission_report,
+        log,
+    } = fly(
         &mut board,
         &mut core,
         &config,
-        Some(&hub),
-        port.as_mut(),
-        |_, _| {},
-    );
-    drop(port);
-    let mission_report = mission_run.map(MissionRun::finish);
-    if let Some(progress) = progress {
-        progress.finish();
-    }
-    let links = stations.finish();
-    if let Some(live) = live {
-        live.finish();
-    }
-    let log = recorder.map(|r| r.finish()).transpose()?;
-    let summary = summary?;
+        Clients {
+            gcs: &options.gcs,
+            log,
+            live: options.live.as_deref(),
+            mission,
+            lockstep: false,
+            models,
+            progress: true,
+        },
+    )?;
     let mut report = Report::of_run(
         &summary,
         &core,

@@ -5,17 +5,16 @@ use std::path::PathBuf;
 
 use hal::{Plant, PlantParams, SimBoard};
 
-use crate::gcs::{GcsOptions, GroundStations, LinkReport};
-use crate::hub::Hub;
-use crate::mission::progress::Progress;
+use crate::flight::{Clients, Flight, FlightError, fly};
+use crate::flightlog::RecorderSettings;
+use crate::gcs::{GcsOptions, LinkReport};
+use crate::mission::MissionReport;
 use crate::mission::shortcuts::Shortcut;
-use crate::mission::{MissionReport, MissionRun};
 use crate::model::PlanarModel;
 pub use crate::mpc::track_spec::TrackSpec;
 use crate::report::{Report, TruthPlane};
 use crate::runtime::{
     IdentifyConfig, ModelsError, RunConfig, Scheduled, Speed, install_known_models,
-    run_with_mission,
 };
 use crate::{Command, Core, Mode, P, Params};
 
@@ -100,6 +99,16 @@ pub struct SitlOptions {
     pub live: Option<String>,
 }
 
+impl From<FlightError> for SitlError {
+    fn from(e: FlightError) -> Self {
+        match e {
+            FlightError::Gcs(e) => SitlError::Gcs(e),
+            FlightError::Log(e) => SitlError::Log(e),
+            FlightError::Board(e) => SitlError::Board(e),
+        }
+    }
+}
+
 impl Default for SitlOptions {
     fn default() -> Self {
         Self {
@@ -153,7 +162,7 @@ pub fn record_identify_config(
     experiment: PathBuf,
     params: &Params,
 ) -> RunConfig {
-    let code = f64::from(u8::from(planes[0]) + 2 * u8::from(planes[1]));
+    let code = crate::params::id_planes_code(planes);
     let schedule = vec![
         Scheduled {
             t: ARM_AT,
@@ -261,75 +270,43 @@ pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
         interrupt: options.interrupt.clone(),
     };
     let mut board = SimBoard::new(plant);
-    let mut hub = Hub::default();
-    let stations = GroundStations::start(&options.gcs, &mut hub, core.params())?;
     let plant_name = options
         .plant
         .as_ref()
         .map_or("default".to_string(), |p| p.display().to_string());
-    let recorder = match &options.log {
-        Some(path) => Some(crate::flightlog::Recorder::start(
-            &mut hub,
-            crate::flightlog::RecorderSettings {
-                path: path.clone(),
-                // Lockstep at full speed: the run waits for the recorder, the log is complete.
-                lossless: options.speed == Speed::Max,
-                metadata: BTreeMap::from([
-                    ("seed".to_string(), options.seed.to_string()),
-                    ("mission".to_string(), options.mission.name()),
-                    ("plant".to_string(), plant_name.clone()),
-                    ("board".to_string(), "sitl".to_string()),
-                ]),
-            },
-            &core,
-        )?),
-        None => None,
-    };
-    let live = options
-        .live
-        .as_deref()
-        .map(|address| crate::flightlog::live::LiveView::start(&mut hub, address, &core))
-        .transpose()?;
-    if let Some(live) = &live {
-        eprintln!(
-            "ballbot: live view on ws://{} (Foxglove WebSocket)",
-            live.address()
-        );
-    }
-    // SITL is in lockstep with its mission: vehicle time stands still while the script runs.
-    let (mission_run, mut port) = match mission {
-        Some((mission, args)) => {
-            let (run, port) = MissionRun::start(mission, args, true, models);
-            (Some(run), Some(port))
-        }
-        None => (None, None),
-    };
-    let progress = match (&mission_run, options.speed) {
-        (Some(run), Speed::Factor(f)) if f <= 10.0 => {
-            Some(Progress::start(hub.connect(64), run.journal().clone()))
-        }
-        _ => None,
-    };
-    let summary = run_with_mission(
+    let log = options.log.as_ref().map(|path| RecorderSettings {
+        path: path.clone(),
+        // Lockstep at full speed: the run waits for the recorder, the log is complete.
+        lossless: options.speed == Speed::Max,
+        metadata: BTreeMap::from([
+            ("seed".to_string(), options.seed.to_string()),
+            ("mission".to_string(), options.mission.name()),
+            ("plant".to_string(), plant_name.clone()),
+            ("board".to_string(), "sitl".to_string()),
+        ]),
+    });
+    let flight = fly(
         &mut board,
         &mut core,
         &config,
-        Some(&hub),
-        port.as_mut(),
-        |_, _| {},
-    );
-    drop(port);
-    let mission_report = mission_run.map(MissionRun::finish);
-    if let Some(progress) = progress {
-        progress.finish();
-    }
-    let links = stations.finish();
-    if let Some(live) = live {
-        live.finish();
-    }
-    let log = recorder.map(|r| r.finish()).transpose();
-    let summary = summary?;
-    let log = log?;
+        Clients {
+            gcs: &options.gcs,
+            log,
+            live: options.live.as_deref(),
+            mission,
+            // SITL is in lockstep with its mission: vehicle time stands still while the
+            // script runs.
+            lockstep: true,
+            models,
+            progress: matches!(options.speed, Speed::Factor(f) if f <= 10.0),
+        },
+    )?;
+    let Flight {
+        summary,
+        links,
+        mission: mission_report,
+        log,
+    } = flight;
     let mut report = Report::of_run(
         &summary,
         &core,

@@ -89,10 +89,7 @@ impl Gains {
             clock_action: p.get(P::FS_CLK_ACT).round() as u32,
             period: p.loop_period(),
             id_alpha: p.get(P::ID_ALPHA),
-            id_planes: {
-                let planes = p.get(P::ID_PLANES).round() as u32;
-                [planes & 1 != 0, planes & 2 != 0]
-            },
+            id_planes: crate::params::id_planes_of(p.get(P::ID_PLANES)),
             id_length: p.get(P::ID_PERIODS).round() * multisine::PERIOD,
             id_lead_in: p.get(P::ID_LEAD_S),
             id_phases: if p.get(P::ID_PHASES) >= 0.5 {

@@ -129,21 +129,7 @@ impl<S: Sink> Worker<S> {
                 let t = self.last_time_us;
                 for outcome in outcomes.iter() {
                     let message = IdentificationMsg::of(t, outcome);
-                    let text = match &outcome.result {
-                        Ok(id) => format!(
-                            "{}: {} fits {:.0}/{:.0}/{:.0} %",
-                            outcome.plane,
-                            if id.accepted {
-                                "model accepted,"
-                            } else {
-                                "model refused,"
-                            },
-                            id.fit_percent.tilt,
-                            id.fit_percent.pos_rate,
-                            id.fit_percent.tilt_rate
-                        ),
-                        Err(e) => format!("{}: no model: {e}", outcome.plane),
-                    };
+                    let text = outcome.summary();
                     self.put(Topic::Identification, t, &message)?;
                     self.log(t, level::INFO, text)?;
                 }

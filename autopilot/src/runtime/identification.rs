@@ -26,6 +26,28 @@ pub struct IdentifyOutcome {
     pub result: Result<Identification, IdentifyError>,
 }
 
+impl IdentifyOutcome {
+    /// One line for a ground station's STATUSTEXT and the log: the plane, whether its model
+    /// was accepted, and the fits.
+    pub fn summary(&self) -> String {
+        match &self.result {
+            Ok(id) => format!(
+                "{}: {} fits {:.0}/{:.0}/{:.0} %",
+                self.plane,
+                if id.accepted {
+                    "model accepted,"
+                } else {
+                    "model refused,"
+                },
+                id.fit_percent.tilt,
+                id.fit_percent.pos_rate,
+                id.fit_percent.tilt_rate
+            ),
+            Err(e) => format!("{}: no model: {e}", self.plane),
+        }
+    }
+}
+
 /// What a finished worker left.
 #[derive(Debug)]
 pub enum WorkerResult {

@@ -581,7 +581,7 @@ fn vehicle_state(t: f64, core: &Core, last: Option<&Telemetry>) -> VehicleState 
 
 /// IDENTIFY's parameters and the switch, in one tick.
 fn excite_commands(excitation: &Excitation) -> Vec<Command> {
-    let code = f64::from(u8::from(excitation.planes[0]) + 2 * u8::from(excitation.planes[1]));
+    let code = crate::params::id_planes_code(excitation.planes);
     let mut commands = vec![Command::SetParam(P::ID_PLANES, code)];
     if let Some(alpha) = excitation.alpha {
         commands.push(Command::SetParam(P::ID_ALPHA, alpha));

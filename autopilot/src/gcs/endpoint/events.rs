@@ -146,21 +146,7 @@ impl Endpoint {
                 Sample::Event(RunEvent::Core { event, .. }) => self.core_event(event),
                 Sample::Event(RunEvent::Identified(outcomes)) => {
                     for outcome in outcomes.iter() {
-                        let text = match &outcome.result {
-                            Ok(id) => format!(
-                                "{}: {} fits {:.0}/{:.0}/{:.0} %",
-                                outcome.plane,
-                                if id.accepted {
-                                    "model accepted,"
-                                } else {
-                                    "model refused,"
-                                },
-                                id.fit_percent.tilt,
-                                id.fit_percent.pos_rate,
-                                id.fit_percent.tilt_rate
-                            ),
-                            Err(e) => format!("{}: no model: {e}", outcome.plane),
-                        };
+                        let text = outcome.summary();
                         self.text(MavSeverity::MAV_SEVERITY_INFO, &text);
                         if let Ok(id) = &outcome.result
                             && !id.accepted
