@@ -69,11 +69,32 @@ pub fn fly(
     clients: Clients,
 ) -> Result<Flight, FlightError> {
     let mut hub = Hub::default();
-    let stations = GroundStations::start(clients.gcs, &mut hub, core.params())?;
     let recorder = clients
         .log
         .map(|settings| Recorder::start(&mut hub, settings, core))
         .transpose()?;
+    if let Some(recorder) = &recorder {
+        // A board in process has no wire and ignores the taps (their channels stay out of the
+        // file).
+        board.tap_wire(recorder.link_taps("/mavlink/hal", recorder.board()));
+    }
+    let stations = GroundStations::start(clients.gcs, &mut hub, core.params(), |i, address| {
+        let prefix = format!("/mavlink/gcs/{i}");
+        recorder
+            .as_ref()
+            .map(|r| r.link_taps(&prefix, &address.to_string()))
+    });
+    let stations = match stations {
+        Ok(stations) => stations,
+        Err(e) => {
+            // The log of a run that never started is finished all the same: a valid file.
+            drop(hub);
+            if let Some(recorder) = recorder {
+                recorder.finish().ok();
+            }
+            return Err(e.into());
+        }
+    };
     let live = clients
         .live
         .map(|address| LiveView::start(&mut hub, address, core))

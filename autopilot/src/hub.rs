@@ -102,6 +102,21 @@ pub enum RunEvent {
     IdentificationFailed(Arc<str>),
     /// A mission's message (its `log`, or why it was aborted).
     MissionLog(Arc<str>),
+    /// A mission's call that changed the vehicle, as its journal holds it, seen at vehicle
+    /// time `t_us`.
+    MissionStep {
+        /// Vehicle time, us.
+        t_us: u64,
+        /// The step.
+        step: Arc<missions::Step>,
+    },
+    /// The mission ended at vehicle time `t_us`: `completed`, `failed: ...` or `aborted: ...`.
+    MissionEnded {
+        /// Vehicle time, us.
+        t_us: u64,
+        /// How.
+        end: Arc<str>,
+    },
     /// The run ended, in this mode.
     Ended(Mode),
 }

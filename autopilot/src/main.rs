@@ -3,7 +3,7 @@
 // Index loops over planes and matrix entries read like the maths they implement.
 #![allow(clippy::needless_range_loop)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -189,9 +189,13 @@ enum Cmd {
         /// Parameter file (LQR weights, ID_FIT_MIN).
         #[arg(long)]
         params: Option<PathBuf>,
-        /// Write the parameters with the accepted model(s) to this file.
+        /// Write the parameters with the accepted model(s) to this file (of the last period
+        /// identified, for a flight log).
         #[arg(long)]
         save_model: Option<PathBuf>,
+        /// A flight log: only its K-th IDENTIFY period (1 is the first; all by default).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        period: Option<u32>,
     },
     /// Check a mission script without running it: its syntax, and every function it calls
     /// with its number of arguments (errors with line and column; exit status 1).
@@ -294,6 +298,141 @@ fn print_log(log: Option<&autopilot::flightlog::RecorderReport>) {
             l.cpu_seconds
         );
     }
+}
+
+/// `ballbot identify FILE`: an experiment file, or every IDENTIFY period of a flight log (each
+/// with the parameters it ran with), identified and reported.
+fn identify_command(
+    experiment: &Path,
+    plane: Option<String>,
+    out: Option<PathBuf>,
+    params: Option<PathBuf>,
+    save_model: Option<PathBuf>,
+    period: Option<u32>,
+) -> Result<()> {
+    let given = params.as_ref().map(|path| Params::load(path)).transpose()?;
+    // (heading, data, parameters, output folder) of each experiment to identify.
+    let mut sources = Vec::new();
+    if is_flight_log(experiment) {
+        let log = autopilot::flightlog::FlightLog::open(experiment)?;
+        let periods = autopilot::flightlog::experiments::identify_periods(&log)?;
+        let n = periods.len();
+        if let Some(k) = period
+            && k as usize > n
+        {
+            anyhow::bail!(
+                "{}: --period {k}, but the log has {n} IDENTIFY period(s)",
+                experiment.display()
+            );
+        }
+        println!("{}: {n} IDENTIFY period(s)", experiment.display());
+        for (i, p) in periods.into_iter().enumerate() {
+            if period.is_some_and(|k| k as usize != i + 1) {
+                continue;
+            }
+            let heading = format!("IDENTIFY period {} of {n}, ended at {:.3} s", i + 1, p.t);
+            let dir = out.as_ref().map(|d| {
+                if n > 1 {
+                    d.join(format!("period-{}", i + 1))
+                } else {
+                    d.clone()
+                }
+            });
+            sources.push((
+                Some(heading),
+                p.experiment,
+                given.clone().unwrap_or(p.params),
+                dir,
+            ));
+        }
+    } else {
+        if period.is_some() {
+            anyhow::bail!(
+                "--period is for a flight log; {} is an experiment file",
+                experiment.display()
+            );
+        }
+        let data = Experiment::load(experiment)?;
+        sources.push((None, data, given.unwrap_or_default(), out));
+    }
+    let any_has_plane = plane.as_ref().is_none_or(|name| {
+        sources
+            .iter()
+            .any(|s| s.1.planes.iter().any(|r| &r.plane == name))
+    });
+    if !any_has_plane {
+        let have: Vec<_> = sources
+            .iter()
+            .flat_map(|s| s.1.planes.iter().map(|r| r.plane.as_str()))
+            .collect();
+        anyhow::bail!(
+            "the experiment has no plane `{}` (it has {have:?})",
+            plane.unwrap_or_default()
+        );
+    }
+    let mut last_outcomes = None;
+    for (heading, data, params, dir) in &sources {
+        let records: Vec<_> = data
+            .planes
+            .iter()
+            .filter(|r| plane.as_ref().is_none_or(|p| &r.plane == p))
+            .collect();
+        if records.is_empty() {
+            continue;
+        }
+        if let Some(heading) = heading {
+            println!("\n## {heading}\n");
+        }
+        let settings = IdentifySettings {
+            fit_min: params.get(autopilot::P::ID_FIT_MIN),
+            ..IdentifySettings::default()
+        };
+        let results: Vec<_> = records
+            .iter()
+            .map(|record| {
+                let result = identify_plane(data, record, params, &settings, None, None);
+                (record.plane.clone(), result)
+            })
+            .collect();
+        let markdown = autopilot::identify::summary::markdown(&results, None);
+        print!("{markdown}");
+        let outcomes: Vec<_> = results
+            .into_iter()
+            .map(|(plane, result)| autopilot::runtime::IdentifyOutcome { plane, result })
+            .collect();
+        if let Some(dir) = dir {
+            write_identification(dir, data, &markdown, &outcomes)?;
+        }
+        last_outcomes = Some((params, outcomes));
+    }
+    if let (Some(path), Some((params, outcomes))) = (&save_model, &last_outcomes) {
+        save_model_file(path, params, outcomes)?;
+    }
+    Ok(())
+}
+
+/// `identification.json`, `identification.md` and the figures of one identification in `dir`.
+fn write_identification(
+    dir: &Path,
+    data: &Experiment,
+    markdown: &str,
+    outcomes: &[autopilot::runtime::IdentifyOutcome],
+) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let json = serde_json::to_string_pretty(&autopilot::report::identification_entries(outcomes))?;
+    std::fs::write(dir.join("identification.json"), json)?;
+    std::fs::write(dir.join("identification.md"), markdown)?;
+    for outcome in outcomes {
+        if let Ok(id) = &outcome.result
+            && let Some(record) = data.planes.iter().find(|r| r.plane == outcome.plane)
+        {
+            for ext in ["png", "svg"] {
+                autopilot::identify::write_plots(dir, ext, data, record, id)?;
+            }
+        }
+    }
+    println!("written to {}", dir.display());
+    Ok(())
 }
 
 /// `ballbot log ...`.
@@ -678,81 +817,8 @@ fn main() -> Result<()> {
             out,
             params,
             save_model,
-        } => {
-            let given = params.as_ref().map(|path| Params::load(path)).transpose()?;
-            let (data, params) = if is_flight_log(&experiment) {
-                // A flight log: its IDENTIFY periods, with the parameters they ran with.
-                let log = autopilot::flightlog::FlightLog::open(&experiment)?;
-                let mut periods = autopilot::flightlog::experiments::identify_periods(&log)?;
-                let n = periods.len();
-                // The last period that excited the plane asked for (the check below names a
-                // plane no period has).
-                let at = periods
-                    .iter()
-                    .rposition(|p| {
-                        plane
-                            .as_ref()
-                            .is_none_or(|name| p.experiment.planes.iter().any(|r| &r.plane == name))
-                    })
-                    .unwrap_or(n - 1);
-                let period = periods.swap_remove(at);
-                println!(
-                    "{}: {n} IDENTIFY period(s); identifying the one that ended at {:.3} s",
-                    experiment.display(),
-                    period.t
-                );
-                (period.experiment, given.unwrap_or(period.params))
-            } else {
-                (Experiment::load(&experiment)?, given.unwrap_or_default())
-            };
-            if let Some(plane) = &plane
-                && !data.planes.iter().any(|r| &r.plane == plane)
-            {
-                let have: Vec<_> = data.planes.iter().map(|r| r.plane.as_str()).collect();
-                anyhow::bail!("the experiment has no plane `{plane}` (it has {have:?})");
-            }
-            let settings = IdentifySettings {
-                fit_min: params.get(autopilot::P::ID_FIT_MIN),
-                ..IdentifySettings::default()
-            };
-            let mut results = Vec::new();
-            for record in data
-                .planes
-                .iter()
-                .filter(|r| plane.as_ref().is_none_or(|p| &r.plane == p))
-            {
-                let result = identify_plane(&data, record, &params, &settings, None, None);
-                results.push((record.plane.clone(), result));
-            }
-            let markdown = autopilot::identify::summary::markdown(&results, None);
-            print!("{markdown}");
-            let outcomes: Vec<_> = results
-                .into_iter()
-                .map(|(plane, result)| autopilot::runtime::IdentifyOutcome { plane, result })
-                .collect();
-            if let Some(path) = &save_model {
-                save_model_file(path, &params, &outcomes)?;
-            }
-            if let Some(dir) = out {
-                std::fs::create_dir_all(&dir)
-                    .with_context(|| format!("cannot create {}", dir.display()))?;
-                let json = serde_json::to_string_pretty(
-                    &autopilot::report::identification_entries(&outcomes),
-                )?;
-                std::fs::write(dir.join("identification.json"), json)?;
-                std::fs::write(dir.join("identification.md"), markdown)?;
-                for outcome in &outcomes {
-                    if let Ok(id) = &outcome.result
-                        && let Some(record) = data.planes.iter().find(|r| r.plane == outcome.plane)
-                    {
-                        for ext in ["png", "svg"] {
-                            autopilot::identify::write_plots(&dir, ext, &data, record, id)?;
-                        }
-                    }
-                }
-                println!("written to {}", dir.display());
-            }
-        }
+            period,
+        } => identify_command(&experiment, plane, out, params, save_model, period)?,
         Cmd::Log { action } => log_command(action)?,
         Cmd::Replay { file } => {
             let log = autopilot::flightlog::FlightLog::open(&file)?;

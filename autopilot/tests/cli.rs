@@ -441,14 +441,95 @@ fn emulated_board(
 }
 
 #[test]
+fn a_run_on_a_board_logs_the_hal_link_frame_for_frame() {
+    use hal::dialect::MavMessage;
+    let (port, stop, emulator) = emulated_board(12);
+    let log = temp("board.mcap");
+    let out = ballbot(&[
+        "run",
+        "--hal",
+        &format!("udp:127.0.0.1:{port}"),
+        "--balance",
+        "pid",
+        "--duration",
+        "3",
+        "--gcs",
+        "none",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    emulator.join().unwrap();
+    succeeded(&out);
+    let log = autopilot::flightlog::FlightLog::open(&log).expect("the log reads");
+    // Every frame on its own message, parsed back by the HAL dialect.
+    let frames = |topic: &str| -> Vec<(u64, MavMessage)> {
+        log.topic(topic)
+            .map(|m| {
+                assert_eq!(m.channel.message_encoding, "mavlink2", "{topic}");
+                assert!(
+                    m.channel.schema.is_none(),
+                    "{topic}: raw frames have no schema"
+                );
+                assert_eq!(
+                    m.channel.metadata["address"],
+                    format!("udpout:127.0.0.1:{port}")
+                );
+                let mut reader = link::FrameReader::<MavMessage>::new();
+                reader.push(&m.data);
+                let message = reader.next_message().expect("one whole frame").message;
+                assert!(
+                    reader.next_message().is_none(),
+                    "{topic}: one frame a message"
+                );
+                (m.log_time / 1000, message)
+            })
+            .collect()
+    };
+    let received = frames("/mavlink/hal/in");
+    let sent = frames("/mavlink/hal/out");
+    let sensors: Vec<u64> = received
+        .iter()
+        .filter_map(|(t, m)| match m {
+            MavMessage::BALLBOT_SENSOR(d) => {
+                assert_eq!(
+                    *t, d.time_usec,
+                    "a sensor frame is stamped with its own time"
+                );
+                Some(d.time_usec)
+            }
+            _ => None,
+        })
+        .collect();
+    let logged: Vec<u64> = log.topic("/sensors").map(|m| m.log_time / 1000).collect();
+    assert!(logged.len() > 500, "{} sensor frames in 3 s", logged.len());
+    // Every frame the run took is on the wire channel (which also has any the board sent
+    // before the run started or after it ended).
+    let on_wire: std::collections::BTreeSet<u64> = sensors.iter().copied().collect();
+    assert!(
+        logged.iter().all(|t| on_wire.contains(t)),
+        "a sensor frame the run took is missing from /mavlink/hal/in"
+    );
+    assert!(sensors.len() >= logged.len());
+    let commands = sent
+        .iter()
+        .filter(|(_, m)| matches!(m, MavMessage::BALLBOT_MOTOR(_)))
+        .count();
+    assert!(
+        commands >= logged.len(),
+        "{commands} motor commands for {} frames",
+        logged.len()
+    );
+}
+
+#[test]
 fn ctrl_c_ends_a_run_on_a_board_disarmed_with_its_report() {
     let (port, stop, emulator) = emulated_board(11);
     let path = temp("interrupted.json");
     // No duration: it balances until interrupted. Let it arm and balance first.
     let out = interrupted_run(port, &path);
     // The emulator keeps its plant after the autopilot has gone: the hand caught the body
-    // when the motors were disabled.
-    std::thread::sleep(std::time::Duration::from_millis(200));
+    // when the motors were disabled (the emulator applies what is on the wire when stopped).
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let (board, held) = emulator.join().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);

@@ -40,4 +40,11 @@ pub trait Board: Send {
     fn link_stats(&self) -> Option<link::FrameStats> {
         None
     }
+
+    /// Copies the link's traffic from now on, both directions stamped with the time of the last
+    /// sensor frame (a sensor frame with its own). Returns false for a board without a wire (in
+    /// process), which ignores the taps.
+    fn tap_wire(&mut self, _taps: link::LinkTaps) -> bool {
+        false
+    }
 }

@@ -236,6 +236,15 @@ impl Emulator {
                 }
             }
         }
+        // A command already on the wire when told to stop still lands: an autopilot's last one
+        // disables the motors, and whoever stops the emulator after the autopilot has gone
+        // should find it applied (a bounded drain: a live autopilot keeps sending).
+        for _ in 0..64 {
+            match self.receive(Duration::ZERO)? {
+                Some(command) => self.plant.command(&command),
+                None => break,
+            }
+        }
         self.report.link = self.reader.stats();
         self.report.fallen = self.plant.fallen();
         Ok(self.report)

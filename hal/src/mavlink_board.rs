@@ -2,7 +2,7 @@
 
 use std::time::{Duration, Instant};
 
-use link::{FrameReader, FrameStats, FrameWriter, Transport};
+use link::{FrameReader, FrameStats, FrameWriter, LinkTaps, Transport, WireClock, WireTap};
 
 use crate::dialect::MavMessage;
 use crate::wire::{self, AUTOPILOT_COMPONENT, BOARD_COMPONENT, SYSTEM_ID};
@@ -16,6 +16,9 @@ pub struct MavlinkBoard {
     timeout: Duration,
     last_heartbeat: Option<Instant>,
     foreign: u64,
+    /// The received frames' tap and the clock both taps stamp with (the last sensor frame's
+    /// time), when the traffic is logged.
+    tap: Option<(WireTap, WireClock)>,
 }
 
 impl MavlinkBoard {
@@ -28,6 +31,7 @@ impl MavlinkBoard {
             timeout,
             last_heartbeat: None,
             foreign: 0,
+            tap: None,
         }
     }
 
@@ -67,6 +71,14 @@ impl Board for MavlinkBoard {
         let deadline = Instant::now() + self.timeout;
         loop {
             while let Some(received) = self.reader.next_message() {
+                if let Some((tap, clock)) = &self.tap {
+                    if let MavMessage::BALLBOT_SENSOR(data) = &received.message {
+                        clock.set(data.time_usec);
+                    }
+                    if let Some(bytes) = self.reader.last_frame() {
+                        tap.frame(bytes);
+                    }
+                }
                 if let MavMessage::BALLBOT_SENSOR(data) = received.message {
                     // Only the microcontroller's own frames steer the motors: a sensor message
                     // from another system or component (a second board on a shared radio, a
@@ -102,6 +114,13 @@ impl Board for MavlinkBoard {
 
     fn link_stats(&self) -> Option<FrameStats> {
         Some(self.stats())
+    }
+
+    fn tap_wire(&mut self, taps: LinkTaps) -> bool {
+        let clock = taps.clock().clone();
+        self.writer.set_tap(Some(taps.sent));
+        self.tap = Some((taps.received, clock));
+        true
     }
 }
 

@@ -16,6 +16,7 @@ use std::marker::PhantomData;
 use mavlink_core::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message, calculate_crc};
 
 use crate::signing::{SIGNATURE_LEN, SignatureCheck, Signer, SigningKey, Verifier};
+use crate::wire_tap::WireTap;
 use crate::{accept_with_key, signing};
 
 const STX_V2: u8 = 0xFD;
@@ -86,6 +87,9 @@ pub struct FrameReader<M> {
     stats: FrameStats,
     verifier: Option<Verifier>,
     unparsed: [Option<Unparsed>; UNPARSED_KEPT],
+    tap: Option<WireTap>,
+    /// Where the frame [`FrameReader::next_message`] last returned lies in `buf`.
+    last: Option<(usize, usize)>,
     _dialect: PhantomData<fn() -> M>,
 }
 
@@ -133,8 +137,16 @@ impl<M: Message> FrameReader<M> {
             stats: FrameStats::default(),
             verifier: None,
             unparsed: [None; UNPARSED_KEPT],
+            tap: None,
+            last: None,
             _dialect: PhantomData,
         }
+    }
+
+    /// Copies every frame accepted from now on (its CRC and signature passed, parsed or not)
+    /// into `tap`, or stops.
+    pub fn set_tap(&mut self, tap: Option<WireTap>) {
+        self.tap = tap;
     }
 
     /// Sets the key received frames are checked with, or none to pass every frame on unchecked.
@@ -215,7 +227,14 @@ impl<M: Message> FrameReader<M> {
         None
     }
 
+    /// The bytes of the frame [`FrameReader::next_message`] last returned, until more bytes
+    /// are given to the reader.
+    pub fn last_frame(&self) -> Option<&[u8]> {
+        self.last.map(|(from, to)| &self.buf[from..to])
+    }
+
     fn compact(&mut self) {
+        self.last = None;
         if self.start == self.end {
             self.start = 0;
             self.end = 0;
@@ -287,11 +306,15 @@ impl<M: Message> FrameReader<M> {
                 self.start += total;
                 continue;
             }
+            if let Some(tap) = &self.tap {
+                tap.frame(&frame[..total]);
+            }
             let parsed = M::parse(MavlinkVersion::V2, msgid, &frame[HEADER_LEN..crc_at]);
             self.start += total;
             match parsed {
                 Ok(message) => {
                     self.stats.frames += 1;
+                    self.last = Some((self.start - total, self.start));
                     return Some(Received {
                         header,
                         message,
@@ -330,6 +353,7 @@ pub struct FrameWriter {
     sequence: u8,
     raw: MAVLinkV2MessageRaw,
     signer: Option<Signer>,
+    tap: Option<WireTap>,
 }
 
 impl FrameWriter {
@@ -341,7 +365,13 @@ impl FrameWriter {
             sequence: 0,
             raw: MAVLinkV2MessageRaw::new(),
             signer: None,
+            tap: None,
         }
+    }
+
+    /// Copies every frame encoded from now on into `tap`, or stops.
+    pub fn set_tap(&mut self, tap: Option<WireTap>) {
+        self.tap = tap;
     }
 
     /// Signs every frame from now on with `key` as link `link_id`, or stops signing.
@@ -351,6 +381,15 @@ impl FrameWriter {
 
     /// Encodes one message; the returned bytes are valid until the next call.
     pub fn encode<M: Message>(&mut self, message: &M) -> &[u8] {
+        self.serialize(message);
+        let bytes = self.raw.raw_bytes();
+        if let Some(tap) = &self.tap {
+            tap.frame(bytes);
+        }
+        bytes
+    }
+
+    fn serialize<M: Message>(&mut self, message: &M) {
         let header = MavHeader {
             system_id: u32::from(self.system_id),
             component_id: self.component_id,
@@ -360,7 +399,7 @@ impl FrameWriter {
         self.raw = MAVLinkV2MessageRaw::new();
         let Some(signer) = &mut self.signer else {
             self.raw.serialize_message(header, message);
-            return self.raw.raw_bytes();
+            return;
         };
         // Sets the signed flag before the CRC is computed over the header.
         self.raw.serialize_message_for_signing(header, message);
@@ -374,7 +413,6 @@ impl FrameWriter {
         self.raw.signature_value_mut().copy_from_slice(&value);
         debug_assert_eq!(len, self.raw.raw_bytes().len());
         debug_assert!(len >= SIGNATURE_LEN);
-        self.raw.raw_bytes()
     }
 }
 

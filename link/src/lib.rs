@@ -17,6 +17,7 @@ pub mod signing;
 mod tcp;
 mod transport;
 mod udp;
+pub mod wire_tap;
 
 pub use address::{Address, UdpMode};
 pub use error::LinkError;
@@ -26,6 +27,7 @@ pub use signing::{KeyError, SignatureCheck, SigningKey, accept_with_key};
 pub use tcp::TcpTransport;
 pub use transport::{Transport, open};
 pub use udp::UdpTransport;
+pub use wire_tap::{LinkTaps, TappedFrame, WireClock, WireTap};
 
 /// The MAVLink common dialect the ground-station services speak.
 pub use mavlink::dialects::common;

@@ -40,6 +40,25 @@ impl Journal {
         self.lock().steps.clone()
     }
 
+    /// How many calls so far.
+    pub fn len(&self) -> usize {
+        self.lock().steps.len()
+    }
+
+    /// Whether no call has been journaled yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The calls from the `first`-th on.
+    pub fn steps_from(&self, first: usize) -> Vec<Step> {
+        self.lock()
+            .steps
+            .get(first..)
+            .map(<[Step]>::to_vec)
+            .unwrap_or_default()
+    }
+
     pub(crate) fn begin(&self, line: usize, call: &str) {
         self.lock().current = format!("line {line}: {call}");
     }

@@ -11,6 +11,7 @@ import os
 import pathlib
 import random
 import signal
+import socket
 import subprocess
 import time
 
@@ -26,6 +27,7 @@ BALLBOT = str(BIN_DIR / "ballbot")
 OUR_TOPICS = {
     "/sensors", "/state/x", "/state/y", "/control", "/mode", "/failsafe", "/excitation",
     "/mpc", "/reference", "/params", "/commands", "/identification", "/log", "/run", "/model",
+    "/mission",
 }
 
 
@@ -79,6 +81,11 @@ def test_every_channel_has_a_json_schema_and_every_message_validates(logs, name)
     seen = set()
     for schema, channel, message in messages:
         seen.add(channel.topic)
+        if channel.topic.startswith("/mavlink/"):
+            # The raw traffic of a link: no schema, one MAVLink 2 frame a message.
+            assert channel.message_encoding == "mavlink2" and schema is None, channel.topic
+            assert message.data[0] == 0xFD, channel.topic
+            continue
         assert channel.message_encoding == "json", channel.topic
         assert schema is not None and schema.encoding == "jsonschema", channel.topic
         if schema.id not in validators:
@@ -96,9 +103,29 @@ def test_every_channel_has_a_json_schema_and_every_message_validates(logs, name)
     if name != "balance":
         assert {"/excitation", "/identification"} <= seen
     if name == "pipeline":
-        assert {"/mpc", "/reference"} <= seen
+        assert {"/mpc", "/reference", "/mission"} <= seen
+        steps = [json.loads(m.data) for _, c, m in messages if c.topic == "/mission"]
+        calls = [s["call"] for s in steps if s["kind"] == "step"]
+        assert any(c.startswith("identify(") for c in calls), calls
+        assert any(c.startswith("smooth_step(") for c in calls), calls
+        assert steps[-1]["kind"] == "end" and steps[-1]["outcome"] == "completed", steps[-1]
+        solves = [json.loads(m.data) for _, c, m in messages if c.topic == "/mpc"]
+        # The predicted trajectory over the whole horizon (MPC_N = 40), and no wall time in a
+        # log that repeats for its seed.
+        assert all(len(s["predicted"]) == 40 and s["tick_us"] is None for s in solves)
+        # It starts where the ball is: the first predicted step (0.1 s on) is within a step's
+        # travel at the speed bound of the position logged at that tick.
+        states = {(c.topic[-1], json.loads(m.data)["time_us"]): json.loads(m.data)["pos"]
+                  for _, c, m in messages if c.topic in ("/state/x", "/state/y")}
+        assert solves
+        for s in solves:
+            here = states[(s["plane"], s["time_us"])]
+            assert abs(s["predicted"][0] - here) < 0.15 * s["dt"] + 0.005, (s, here)
     assert seen <= OUR_TOPICS
     for schema_id, channel in summary.channels.items():
+        if channel.message_encoding == "mavlink2":
+            assert channel.topic.startswith("/mavlink/") and channel.schema_id == 0
+            continue
         assert channel.topic in OUR_TOPICS
         assert summary.schemas[channel.schema_id].encoding == "jsonschema"
     log_schema = next(s for s in summary.schemas.values() if s.name == "foxglove.Log")
@@ -115,6 +142,69 @@ def test_log_info_and_export_read_the_log(logs):
     csv = ballbot("log", "export", logs["balance"], "--topic", "/control", "--csv").stdout
     header = csv.splitlines()[0].split(",")
     assert header[0] == "t_s" and "motor.2" in header
+
+
+def test_a_ground_station_links_traffic_is_logged_frame_for_frame(tmp_path):
+    """pymavlink talks to `ballbot sitl` over UDP: what it sent is on `/mavlink/gcs/0/in`, what
+    it received on `/mavlink/gcs/0/out`, one MAVLink 2 frame a message that pymavlink parses
+    (CRC included), stamped with vehicle time."""
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+    mavutil.set_dialect("development")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    path = tmp_path / "gcs.mcap"
+    address = f"udpout:127.0.0.1:{port}"
+    client = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
+                                        source_component=190)
+    proc = subprocess.Popen([BALLBOT, "sitl", "--idle", "--speed", "1.0", "--duration", "8",
+                             "--gcs", address, "--log", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        heartbeat = client.recv_match(type="HEARTBEAT", blocking=True, timeout=20)
+        assert heartbeat is not None, "no HEARTBEAT from the vehicle within 20 s"
+        client.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS,
+                                  mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        client.mav.param_request_read_send(1, 1, b"LOOP_HZ", -1)
+        value = client.recv_match(type="PARAM_VALUE", blocking=True, timeout=10)
+        assert value is not None and value.param_id == "LOOP_HZ", "no PARAM_VALUE within 10 s"
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        client.close()
+    assert proc.returncode == 0, err + out
+    summary, messages = read_all(path)
+    parser = mavutil.mavlink.MAVLink(None)
+
+    def frames(topic):
+        parsed = []
+        for _, channel, message in messages:
+            if channel.topic != topic:
+                continue
+            assert channel.message_encoding == "mavlink2" and channel.schema_id == 0
+            assert channel.metadata["address"] == address
+            assert 0 <= message.log_time <= 8.1e9, message.log_time
+            got = parser.parse_buffer(message.data)
+            assert got is not None and len(got) == 1, (topic, message.data.hex())
+            assert got[0].get_type() != "BAD_DATA", (topic, message.data.hex())
+            parsed.append(got[0])
+        return parsed
+
+    received = frames("/mavlink/gcs/0/in")
+    sent = frames("/mavlink/gcs/0/out")
+    assert any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 255 for m in received)
+    assert any(m.get_type() == "PARAM_REQUEST_READ" for m in received), \
+        sorted({m.get_type() for m in received})
+    assert any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1 for m in sent)
+    assert any(m.get_type() == "PARAM_VALUE" and m.param_id == "LOOP_HZ" for m in sent)
+    # `ballbot log export` gives the frames as JSON lines with their header fields.
+    lines = ballbot("log", "export", path, "--topic", "/mavlink/gcs/0/in").stdout.splitlines()
+    first = json.loads(lines[0])
+    assert set(first) == {"time_us", "sequence", "system_id", "component_id", "message_id",
+                          "signed", "frame"}
+    assert len(lines) == len(received)
 
 
 def test_two_seeded_runs_give_byte_identical_logs(logs, tmp_path):

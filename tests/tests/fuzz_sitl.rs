@@ -86,7 +86,8 @@ fn sitl(fuzzed: bool) -> (RunSummary, LinkReport, Sent) {
         ..GcsOptions::default()
     };
     let mut hub = Hub::default();
-    let stations = GroundStations::start(&options, &mut hub, core.params()).expect("the endpoint");
+    let stations = GroundStations::start(&options, &mut hub, core.params(), |_, _| None)
+        .expect("the endpoint");
     let stop = Arc::new(AtomicBool::new(false));
     let blaster = fuzzed.then(|| {
         let stop = stop.clone();

@@ -42,11 +42,13 @@ pub enum Topic {
     Run,
     /// Models installed before the run.
     Model,
+    /// The mission's steps and its end.
+    Mission,
 }
 
 impl Topic {
     /// Every topic, in channel-id order.
-    pub const ALL: [Topic; 15] = [
+    pub const ALL: [Topic; 16] = [
         Topic::Sensors,
         Topic::StateX,
         Topic::StateY,
@@ -62,6 +64,7 @@ impl Topic {
         Topic::Log,
         Topic::Run,
         Topic::Model,
+        Topic::Mission,
     ];
 
     /// The topic name.
@@ -82,6 +85,7 @@ impl Topic {
             Topic::Log => "/log",
             Topic::Run => "/run",
             Topic::Model => "/model",
+            Topic::Mission => "/mission",
         }
     }
 
@@ -107,6 +111,7 @@ impl Topic {
             Topic::Log => schema::foxglove_log(),
             Topic::Run => schema::run_end(),
             Topic::Model => schema::model(),
+            Topic::Mission => schema::mission(),
         }
     }
 
@@ -237,13 +242,19 @@ pub(crate) struct ExcitationMsg {
 
 /// `/mpc`.
 #[derive(Debug, Serialize)]
-pub(crate) struct MpcMsg {
+pub(crate) struct MpcMsg<'a> {
     pub(crate) time_us: u64,
     pub(crate) plane: &'static str,
     pub(crate) status: &'static str,
     pub(crate) solver: String,
     pub(crate) u0: f64,
     pub(crate) z0: [f64; 5],
+    /// The MPC's step, s.
+    pub(crate) dt: f32,
+    /// The predicted position over the horizon, local frame, m.
+    pub(crate) predicted: &'a [f32],
+    /// The wall time of the tick that solved (both planes), us; null where the log must repeat.
+    pub(crate) tick_us: Option<f32>,
 }
 
 /// `/reference`.
@@ -412,4 +423,20 @@ pub(crate) struct ModelMsg {
     pub(crate) plane: &'static str,
     pub(crate) source: &'static str,
     pub(crate) p: [f64; 8],
+}
+
+/// `/mission`: a step (a call that changed the vehicle) or the end.
+#[derive(Debug, Serialize)]
+pub(crate) struct MissionMsg<'a> {
+    pub(crate) time_us: u64,
+    /// `step` or `end`.
+    pub(crate) kind: &'static str,
+    /// The mission's time when the call returned, s (a step).
+    pub(crate) time: Option<f64>,
+    /// The script's line (a step).
+    pub(crate) line: Option<usize>,
+    /// The call as written (a step).
+    pub(crate) call: Option<&'a str>,
+    /// A step's `ok` or what went wrong; how the mission ended.
+    pub(crate) outcome: &'a str,
 }

@@ -130,8 +130,27 @@ pub fn summary(log: &FlightLog) -> Result<String, LogError> {
             if accepted { "accepted" } else { "refused" },
         );
     }
+    let steps = log.topic_json("/mission")?;
+    if !steps.is_empty() {
+        let _ = writeln!(out, "  mission steps:");
+    }
+    for (t, m) in steps {
+        match m.get("line").and_then(Value::as_u64) {
+            Some(line) => {
+                let _ = writeln!(
+                    out,
+                    "    {t:>9.3} s  line {line}: {}  {}",
+                    text(&m, "call"),
+                    text(&m, "outcome")
+                );
+            }
+            None => {
+                let _ = writeln!(out, "    {t:>9.3} s  the mission {}", text(&m, "outcome"));
+            }
+        }
+    }
     let commands = log.topic_json("/commands")?;
-    let _ = writeln!(out, "  mission (commands carried out):");
+    let _ = writeln!(out, "  commands carried out:");
     for (t, m) in commands {
         if m.get("accepted").and_then(Value::as_bool) == Some(true) {
             let detail = m.get("command").map(Value::to_string).unwrap_or_default();

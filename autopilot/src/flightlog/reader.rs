@@ -179,6 +179,9 @@ impl FlightLog {
     /// # Errors
     /// [`LogError::Format`] naming the file, the topic and the time when it is not JSON.
     pub fn json(&self, message: &LoggedMessage) -> Result<Value, LogError> {
+        if message.channel.message_encoding == super::recorder::MAVLINK_ENCODING {
+            return Ok(wire_json(message));
+        }
         serde_json::from_slice(&message.data).map_err(|e| {
             self.format(format!(
                 "a {} message at {:.3} s is not JSON: {e}",
@@ -241,4 +244,24 @@ fn metadata_records(data: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
         }
     }
     out
+}
+
+/// A raw MAVLink 2 frame as JSON: its header's fields (read from the bytes, so any dialect) and
+/// the whole frame in hex.
+fn wire_json(message: &LoggedMessage) -> Value {
+    let b = &message.data;
+    let byte = |i: usize| b.get(i).copied().map(Value::from).unwrap_or(Value::Null);
+    let message_id = (b.len() >= 10)
+        .then(|| u32::from_le_bytes([b[7], b[8], b[9], 0]))
+        .map_or(Value::Null, Value::from);
+    let hex: String = b.iter().map(|x| format!("{x:02x}")).collect();
+    serde_json::json!({
+        "time_us": message.log_time / 1000,
+        "sequence": byte(4),
+        "system_id": byte(5),
+        "component_id": byte(6),
+        "message_id": message_id,
+        "signed": b.get(2).is_some_and(|f| f & 1 != 0),
+        "frame": hex,
+    })
 }

@@ -3,13 +3,20 @@
 //! (written whole and flushed to the file) every vehicle second, so a killed process loses at
 //! most the last second. The file holds vehicle time only and fixed header strings: two seeded
 //! SITL runs give the same bytes.
+//!
+//! The MAVLink traffic of the board's link and of each ground-station link goes onto channels of
+//! its own (`/mavlink/hal/in`, `/mavlink/gcs/0/out`, ...; message encoding `mavlink2`, no
+//! schema: each message is one frame's bytes as on the wire), through a tap of the link's reader
+//! and writer into a bounded queue of the recorder's, never blocking the link (drops counted).
+//! A ground station's traffic follows wall-clock timers and the station itself, so a run with a
+//! ground-station link is not byte-for-byte repeatable; SITL without one (`--gcs none`) is.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use mcap::records::{MessageHeader, Metadata};
@@ -24,6 +31,22 @@ use crate::hub::{Hub, HubClient};
 /// Queue of the recorder's hub client: five seconds of ticks and their events.
 pub const QUEUE: usize = 2048;
 
+/// Queue of the links' frames: about two seconds of a busy ground-station link and the board.
+pub const WIRE_QUEUE: usize = 4096;
+
+/// The message encoding of the raw MAVLink channels.
+pub const MAVLINK_ENCODING: &str = "mavlink2";
+
+/// A raw MAVLink channel: its topic and the link's address (the channel's metadata).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct WireChannel {
+    pub(crate) topic: String,
+    pub(crate) address: String,
+}
+
+/// The raw channels asked for so far (they are added to the file when their first frame comes).
+pub(crate) type WireChannels = Arc<Mutex<Vec<WireChannel>>>;
+
 /// A chunk is closed after this much vehicle time, us.
 pub const CHUNK_US: u64 = 1_000_000;
 
@@ -37,6 +60,9 @@ pub struct RecorderSettings {
     pub path: PathBuf,
     /// Wait for the recorder rather than drop (lockstep SITL at `--speed max`).
     pub lossless: bool,
+    /// Record wall-clock figures (the tick's duration on `/mpc`): not in a log that must be the
+    /// same for the same seed.
+    pub wall_times: bool,
     /// Written as the file's `run` metadata (seed, mission, plant: no wall-clock time).
     pub metadata: BTreeMap<String, String>,
 }
@@ -58,6 +84,10 @@ pub struct RecorderReport {
     pub cpu_seconds: f64,
     /// Vehicle time covered, s.
     pub vehicle_seconds: f64,
+    /// MAVLink frames of the links written to the raw channels.
+    pub wire_frames: u64,
+    /// MAVLink frames the links' queue dropped (the recorder was too slow).
+    pub wire_dropped: u64,
 }
 
 /// A running recorder.
@@ -67,6 +97,10 @@ pub struct Recorder {
     stop: Arc<AtomicBool>,
     client: HubClient,
     handle: JoinHandle<Result<RecorderReport, LogError>>,
+    wire: crossbeam_channel::Sender<link::TappedFrame>,
+    wire_channels: WireChannels,
+    wire_dropped: Arc<AtomicU64>,
+    board: String,
 }
 
 impl Recorder {
@@ -83,7 +117,16 @@ impl Recorder {
             hub.connect(QUEUE)
         };
         let stop = Arc::new(AtomicBool::new(false));
-        let worker = Worker::new(writer, core);
+        let (wire, wire_frames) = crossbeam_channel::bounded(WIRE_QUEUE);
+        let wire_channels = WireChannels::default();
+        let worker = Worker::new(writer, core)
+            .with_wire(wire_frames, wire_channels.clone())
+            .with_wall_times(settings.wall_times);
+        let board = settings
+            .metadata
+            .get("board")
+            .cloned()
+            .unwrap_or_else(|| "board".into());
         let samples = client.clone();
         let flag = stop.clone();
         let handle = std::thread::Builder::new()
@@ -100,6 +143,8 @@ impl Recorder {
                     bytes,
                     cpu_seconds: done.cpu_seconds,
                     vehicle_seconds: done.vehicle_seconds,
+                    wire_frames: done.wire_frames,
+                    wire_dropped: 0,
                 })
             })
             .map_err(|e| LogError::Io {
@@ -111,7 +156,38 @@ impl Recorder {
             stop,
             client,
             handle,
+            wire,
+            wire_channels,
+            wire_dropped: Arc::new(AtomicU64::new(0)),
+            board,
         })
+    }
+
+    /// The board's name or address (the `board` of the file's metadata).
+    pub fn board(&self) -> &str {
+        &self.board
+    }
+
+    /// Taps for a copy of one link's traffic, on the channels `{prefix}/in` and `{prefix}/out`
+    /// (`prefix` such as `/mavlink/hal`), with the link's `address` in their metadata.
+    pub fn link_taps(&self, prefix: &str, address: &str) -> link::LinkTaps {
+        let mut channels = self
+            .wire_channels
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let first = channels.len() as u16;
+        for direction in ["in", "out"] {
+            channels.push(WireChannel {
+                topic: format!("{prefix}/{direction}"),
+                address: address.to_string(),
+            });
+        }
+        link::LinkTaps::new(
+            self.wire.clone(),
+            first,
+            first + 1,
+            self.wire_dropped.clone(),
+        )
     }
 
     /// The file being written.
@@ -135,6 +211,7 @@ impl Recorder {
             }
         };
         report.dropped = self.client.dropped();
+        report.wire_dropped = self.wire_dropped.load(Ordering::Relaxed);
         Ok(report)
     }
 }
@@ -144,6 +221,8 @@ struct LogWriter {
     path: PathBuf,
     mcap: mcap::Writer<BufWriter<File>>,
     channels: [u16; Topic::ALL.len()],
+    /// The MCAP channel of each raw channel index, once added.
+    wire_ids: Vec<Option<u16>>,
     sequence: u32,
     last_chunk_us: Option<u64>,
     chunks: u64,
@@ -196,6 +275,7 @@ impl LogWriter {
             path: path.to_path_buf(),
             mcap,
             channels,
+            wire_ids: Vec::new(),
             sequence: 0,
             last_chunk_us: None,
             chunks: 0,
@@ -229,6 +309,42 @@ impl Sink for LogWriter {
         };
         self.mcap
             .write_to_known_channel(&header, json)
+            .map_err(|e| self.error(e))
+    }
+
+    fn put_wire(
+        &mut self,
+        index: u16,
+        channel: &WireChannel,
+        time_us: u64,
+        bytes: &[u8],
+    ) -> Result<(), LogError> {
+        let index = usize::from(index);
+        if self.wire_ids.len() <= index {
+            self.wire_ids.resize(index + 1, None);
+        }
+        let id = match self.wire_ids[index] {
+            Some(id) => id,
+            None => {
+                let metadata = BTreeMap::from([("address".to_string(), channel.address.clone())]);
+                let id = self
+                    .mcap
+                    .add_channel(0, &channel.topic, MAVLINK_ENCODING, &metadata)
+                    .map_err(|e| self.error(e))?;
+                self.wire_ids[index] = Some(id);
+                id
+            }
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        let ns = time_us.saturating_mul(1000);
+        let header = MessageHeader {
+            channel_id: id,
+            sequence: self.sequence,
+            log_time: ns,
+            publish_time: ns,
+        };
+        self.mcap
+            .write_to_known_channel(&header, bytes)
             .map_err(|e| self.error(e))
     }
 

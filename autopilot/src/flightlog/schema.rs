@@ -184,6 +184,19 @@ pub fn mpc() -> Value {
                 "z0",
                 numbers(5, "predictor state [pos - hold, tilt, pos', tilt', u_prev]"),
             ),
+            ("dt", number("the MPC's step, s")),
+            (
+                "predicted",
+                json!({"type": "array", "items": {"type": "number"}, "minItems": 1,
+                       "description": "the predicted position over the horizon (local frame, \
+                       m): entry k at (k + 1) dt after time_us"}),
+            ),
+            (
+                "tick_us",
+                json!({"type": ["number", "null"], "description":
+                       "wall time of the tick that solved (both planes), us; null in a log \
+                       that must repeat for its seed (SITL at --speed max)"}),
+            ),
         ],
     )
 }
@@ -322,6 +335,43 @@ pub fn model() -> Value {
             ("plane", string("x or y")),
             ("source", string("params, truth or identified")),
             ("p", numbers(8, "p1..p8")),
+        ],
+    )
+}
+
+/// `/mission`: the mission's steps and its end.
+pub fn mission() -> Value {
+    object(
+        "ballbot.MissionStep",
+        &[
+            time(),
+            (
+                "kind",
+                json!({"enum": ["step", "end"], "description":
+                "a call that changed the vehicle, or the mission's end"}),
+            ),
+            (
+                "time",
+                json!({"type": ["number", "null"], "description":
+                "the mission's time when the call returned, s (null at the end)"}),
+            ),
+            (
+                "line",
+                json!({"type": ["integer", "null"], "description":
+                "the script's line of the call (null at the end)"}),
+            ),
+            (
+                "call",
+                json!({"type": ["string", "null"], "description":
+                "the call as written, such as mode(\"LQR\") (null at the end)"}),
+            ),
+            (
+                "outcome",
+                string(
+                    "a step's ok or what went wrong; at the end: completed, \
+                failed at line L, column C: why, or aborted: why",
+                ),
+            ),
         ],
     )
 }

@@ -6,8 +6,9 @@ use serde::Serialize;
 
 use super::LogError;
 use super::channels::{
-    CommandMsg, ControlMsg, ExcitationMsg, FailsafeMsg, IdentificationMsg, LogMsg, ModeMsg,
-    ModelMsg, MpcMsg, ParamsMsg, ReferenceMsg, RunEndMsg, SensorsMsg, StateMsg, Topic, level,
+    CommandMsg, ControlMsg, ExcitationMsg, FailsafeMsg, IdentificationMsg, LogMsg, MissionMsg,
+    ModeMsg, ModelMsg, MpcMsg, ParamsMsg, ReferenceMsg, RunEndMsg, SensorsMsg, StateMsg, Topic,
+    level,
 };
 use super::command;
 use crate::Core;
@@ -26,6 +27,18 @@ pub(crate) trait Sink {
     /// One JSON message on `topic` at vehicle time `time_us`.
     fn put(&mut self, topic: Topic, time_us: u64, json: &[u8]) -> Result<(), LogError>;
 
+    /// One frame of a link's traffic on raw channel `index` (described by `channel`); a sink
+    /// without raw channels (the live view) ignores it.
+    fn put_wire(
+        &mut self,
+        _index: u16,
+        _channel: &super::recorder::WireChannel,
+        _time_us: u64,
+        _bytes: &[u8],
+    ) -> Result<(), LogError> {
+        Ok(())
+    }
+
     /// A tick's messages are all in (the file closes a chunk every vehicle second).
     fn tick_done(&mut self, _time_us: u64) -> Result<(), LogError> {
         Ok(())
@@ -38,6 +51,7 @@ pub(crate) struct Done<S> {
     pub(crate) messages: u64,
     pub(crate) vehicle_seconds: f64,
     pub(crate) cpu_seconds: f64,
+    pub(crate) wire_frames: u64,
 }
 
 /// The recorder thread's state.
@@ -56,6 +70,16 @@ pub(crate) struct Worker<S> {
     first_time_us: Option<u64>,
     /// The process's tracing events.
     traces: crossbeam_channel::Receiver<super::trace::TraceRecord>,
+    /// The links' frames and the raw channels they go to, when the links are tapped.
+    wire: Option<(
+        crossbeam_channel::Receiver<link::TappedFrame>,
+        super::recorder::WireChannels,
+    )>,
+    /// The raw channels known so far (a copy of the shared list, refreshed on a new index).
+    wire_channels: Vec<super::recorder::WireChannel>,
+    wire_frames: u64,
+    /// Whether wall-clock figures go into the messages.
+    wall_times: bool,
 }
 
 impl<S: Sink> Worker<S> {
@@ -74,7 +98,50 @@ impl<S: Sink> Worker<S> {
             last_time_us: 0,
             first_time_us: None,
             traces: super::trace::listen(),
+            wire: None,
+            wire_channels: Vec::new(),
+            wire_frames: 0,
+            wall_times: false,
         }
+    }
+
+    /// Puts the tick's wall time into `/mpc` (not in a log that must repeat for a seed).
+    pub(crate) fn with_wall_times(mut self, on: bool) -> Self {
+        self.wall_times = on;
+        self
+    }
+
+    /// Also writes the links' frames that come on `frames` to the raw `channels`.
+    pub(crate) fn with_wire(
+        mut self,
+        frames: crossbeam_channel::Receiver<link::TappedFrame>,
+        channels: super::recorder::WireChannels,
+    ) -> Self {
+        self.wire = Some((frames, channels));
+        self
+    }
+
+    /// Writes the links' frames waiting in their queue.
+    fn wire_frames(&mut self) -> Result<(), LogError> {
+        let Some((frames, channels)) = &self.wire else {
+            return Ok(());
+        };
+        while let Ok(frame) = frames.try_recv() {
+            let index = usize::from(frame.channel);
+            if index >= self.wire_channels.len() {
+                self.wire_channels = channels
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .clone();
+            }
+            let Some(channel) = self.wire_channels.get(index) else {
+                continue;
+            };
+            self.writer
+                .put_wire(frame.channel, channel, frame.time_us, frame.bytes())?;
+            self.wire_frames += 1;
+        }
+        Ok(())
     }
 
     /// Serializes and puts one message.
@@ -100,6 +167,7 @@ impl<S: Sink> Worker<S> {
         stop: &AtomicBool,
     ) -> Result<Done<S>, LogError> {
         loop {
+            self.wire_frames()?;
             let sample = match client.samples.recv_timeout(Duration::from_millis(20)) {
                 Ok(sample) => sample,
                 Err(RecvTimeoutError::Timeout) if !stop.load(Ordering::Relaxed) => continue,
@@ -112,8 +180,10 @@ impl<S: Sink> Worker<S> {
             }
         }
         self.flush_modes()?;
+        self.wire_frames()?;
         let first_us = self.first_time_us.unwrap_or(self.last_time_us);
         Ok(Done {
+            wire_frames: self.wire_frames,
             vehicle_seconds: self.last_time_us.saturating_sub(first_us) as f64 * 1e-6,
             messages: self.messages,
             sink: self.writer,
@@ -140,6 +210,29 @@ impl<S: Sink> Worker<S> {
             }
             Sample::Event(RunEvent::MissionLog(text)) => {
                 self.log(self.last_time_us, level::INFO, text.to_string())
+            }
+            Sample::Event(RunEvent::MissionStep { t_us, step }) => {
+                let message = MissionMsg {
+                    time_us: t_us,
+                    kind: "step",
+                    time: Some(step.time),
+                    line: Some(step.line),
+                    call: Some(&step.call),
+                    outcome: &step.outcome,
+                };
+                self.put(Topic::Mission, t_us, &message)
+            }
+            Sample::Event(RunEvent::MissionEnded { t_us, end }) => {
+                let message = MissionMsg {
+                    time_us: t_us,
+                    kind: "end",
+                    time: None,
+                    line: None,
+                    call: None,
+                    outcome: &end,
+                };
+                self.put(Topic::Mission, t_us, &message)?;
+                self.log(t_us, level::INFO, format!("the mission {end}"))
             }
             Sample::Event(RunEvent::Ended(mode)) => {
                 self.flush_modes()?;
@@ -196,6 +289,9 @@ impl<S: Sink> Worker<S> {
                     solver: format!("{:?}", step.kind),
                     u0: step.u0,
                     z0: step.z0,
+                    dt: step.dt,
+                    predicted: step.predicted(),
+                    tick_us: self.wall_times.then_some(tick.tick_us),
                 };
                 self.put(Topic::Mpc, t, &message)?;
             }

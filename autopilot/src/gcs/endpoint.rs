@@ -91,6 +91,8 @@ pub struct EndpointConfig {
     pub secure: bool,
     /// The parameter file PREFLIGHT_STORAGE saves to and loads from.
     pub param_file: Option<PathBuf>,
+    /// Where a copy of the link's traffic goes (the flight log), if anywhere.
+    pub taps: Option<link::LinkTaps>,
 }
 
 enum Waiting {
@@ -134,6 +136,8 @@ pub struct Endpoint {
     last_send_warning: Option<Instant>,
     last_sent: [Option<Instant>; STREAMS.len()],
     recv_buf: Vec<u8>,
+    /// The clock the traffic's copy is stamped with: the vehicle time of the last tick seen.
+    wire_clock: Option<link::WireClock>,
 }
 
 fn unix_us() -> u64 {
@@ -155,6 +159,12 @@ impl Endpoint {
             reader.set_signing(Some(key.clone()));
             writer.set_signing(Some(key.clone()), config.link_id);
         }
+        let wire_clock = config.taps.map(|taps| {
+            let clock = taps.clock().clone();
+            reader.set_tap(Some(taps.received));
+            writer.set_tap(Some(taps.sent));
+            clock
+        });
         let validator =
             Box::new(|items: &[link::gcs::MissionItem]| mission_path(items).map(|_| ()));
         let mission_config = MissionConfig {
@@ -192,6 +202,7 @@ impl Endpoint {
             last_send_warning: None,
             last_sent: [None; STREAMS.len()],
             recv_buf: vec![0; 4096],
+            wire_clock,
         }
     }
 

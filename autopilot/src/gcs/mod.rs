@@ -71,11 +71,17 @@ fn lower_priority() {
 }
 
 impl GroundStations {
-    /// Opens every endpoint and starts its thread, each a client of `hub`.
+    /// Opens every endpoint and starts its thread, each a client of `hub`; `taps` gives the
+    /// taps of link `i` at `address` for a copy of its traffic (the flight log), if any.
     ///
     /// # Errors
     /// The first endpoint that cannot be opened (nothing is left running then).
-    pub fn start(options: &GcsOptions, hub: &mut Hub, params: &Params) -> Result<Self, LinkError> {
+    pub fn start(
+        options: &GcsOptions,
+        hub: &mut Hub,
+        params: &Params,
+        mut taps: impl FnMut(usize, &Address) -> Option<link::LinkTaps>,
+    ) -> Result<Self, LinkError> {
         let stop = Arc::new(AtomicBool::new(false));
         let mut opened = Vec::new();
         for address in &options.endpoints {
@@ -90,6 +96,7 @@ impl GroundStations {
                 link_id: i as u8,
                 secure: secure(&address),
                 param_file: options.param_file.clone(),
+                taps: taps(i, &address),
             };
             let client = hub.connect(QUEUE);
             let params = params.clone();

@@ -58,8 +58,8 @@ impl MissionRun {
     ) -> (MissionRun, MissionPort) {
         let (calls_tx, calls_rx) = crossbeam_channel::bounded(1);
         let (answers_tx, answers_rx) = crossbeam_channel::bounded(1);
-        let port = MissionPort::new(calls_rx, answers_tx, lockstep);
         let journal = Journal::default();
+        let port = MissionPort::new(calls_rx, answers_tx, lockstep).with_journal(journal.clone());
         let name = mission.name().to_string();
         let thread_journal = journal.clone();
         let thread = std::thread::Builder::new()

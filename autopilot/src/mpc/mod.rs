@@ -97,6 +97,9 @@ pub enum SolveKind {
     Failed,
 }
 
+/// The longest horizon `MPC_N` allows (the predicted trajectory's room in a tick's sample).
+pub const MAX_HORIZON: usize = 200;
+
 /// One exported QP: minimise `U' H U / 2 + f' U + softness sum(s + s^2 / 2)` subject to
 /// `|G U + offset| <= bound + s`, `s >= 0` and `|U| <= u_max`.
 #[derive(Debug, Clone, Serialize)]
@@ -567,6 +570,34 @@ impl DualModeMpc {
         match self.solve_clarabel(&z, reference) {
             Some(u0) => (u0, SolveKind::Clarabel),
             None => (0.0, SolveKind::Failed),
+        }
+    }
+
+    /// The input sequence of the last solve of kind `kind` (zero after a failure: the MPC adds
+    /// nothing then).
+    fn last_inputs(&self, kind: SolveKind) -> Option<&[f64]> {
+        let n = self.settings.horizon;
+        match kind {
+            SolveKind::Unconstrained => Some(self.u.as_slice()),
+            SolveKind::ActiveSet | SolveKind::GoldfarbIdnani => Some(&self.as_x[..n]),
+            SolveKind::Clarabel => self.solver.solution.x.get(..n),
+            SolveKind::Failed => None,
+        }
+    }
+
+    /// The positions the last solve (of kind `kind`, from `z0`) predicts over the horizon,
+    /// relative to the position the LQR holds: `out[k]` for step `k + 1`, `Gamma_p z0 + Theta_p
+    /// U`; the entries past the horizon are left alone. Allocation-free.
+    pub fn predicted_positions(&self, z0: &[f64; 5], kind: SolveKind, out: &mut [f32]) {
+        let n = self.settings.horizon.min(out.len());
+        let inputs = self.last_inputs(kind);
+        let (gamma, theta) = (&self.gamma[0], &self.theta[0]);
+        for (k, slot) in out[..n].iter_mut().enumerate() {
+            let mut p: f64 = (0..5).map(|j| gamma[(k, j)] * z0[j]).sum();
+            if let Some(u) = inputs {
+                p += (0..=k).map(|j| theta[(k, j)] * u[j]).sum::<f64>();
+            }
+            *slot = p as f32;
         }
     }
 

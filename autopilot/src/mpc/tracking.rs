@@ -8,7 +8,7 @@ use crate::control::Butterworth2;
 
 use super::reference::Reference;
 use super::waypoints::{MAX_WAYPOINTS, PathError, WaypointPath};
-use super::{DualModeMpc, SolveKind};
+use super::{DualModeMpc, MAX_HORIZON, SolveKind};
 
 /// The last MPC solve of a plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,6 +21,20 @@ pub struct MpcStep {
     pub u0: f64,
     /// How it was solved.
     pub kind: SolveKind,
+    /// The predicted position over the horizon (local frame, m), `predicted[k]` at `(k + 1) *
+    /// dt` after the solve; the first `horizon` entries are used.
+    pub predicted: [f32; MAX_HORIZON],
+    /// Steps of the horizon.
+    pub horizon: u16,
+    /// The MPC's step, s.
+    pub dt: f32,
+}
+
+impl MpcStep {
+    /// The predicted positions over the horizon (local frame, m).
+    pub fn predicted(&self) -> &[f32] {
+        &self.predicted[..usize::from(self.horizon).min(MAX_HORIZON)]
+    }
 }
 
 /// What one plane's LQR loop looks like to the tracker this tick.
@@ -169,11 +183,20 @@ impl Tracker {
                 let z0 = [s[0] - loops[i].hold, s[1], s[2], s[3], loops[i].previous];
                 let (u0, kind) = mpc.solve(&z0, refs, self.force_failure);
                 self.raw[i] = u0;
+                let mut predicted = [0.0f32; MAX_HORIZON];
+                mpc.predicted_positions(&z0, kind, &mut predicted);
+                let horizon = settings.horizon.min(MAX_HORIZON);
+                for p in &mut predicted[..horizon] {
+                    *p += loops[i].hold as f32;
+                }
                 self.last[i] = Some(MpcStep {
                     time_us,
                     z0,
                     u0,
                     kind,
+                    predicted,
+                    horizon: horizon as u16,
+                    dt: dt as f32,
                 });
             }
             out[i] = self.filters[i].update(self.raw[i]);

@@ -95,6 +95,11 @@ pub struct MissionPort {
     last: Option<Telemetry>,
     /// The run ends with the mission (SITL); on the robot it goes on balancing.
     ends_run: bool,
+    /// The mission's journal, whose new steps go to the hub (the log's `/mission`).
+    journal: Option<missions::Journal>,
+    /// Steps of the journal published so far; whether the end is published.
+    published: usize,
+    end_published: bool,
 }
 
 impl MissionPort {
@@ -112,6 +117,40 @@ impl MissionPort {
             commands: Vec::with_capacity(8),
             last: None,
             ends_run: lockstep,
+            journal: None,
+            published: 0,
+            end_published: false,
+        }
+    }
+
+    /// Publishes the steps `journal` records, and the mission's end, to the hub.
+    pub fn with_journal(mut self, journal: missions::Journal) -> Self {
+        self.journal = Some(journal);
+        self
+    }
+
+    /// The journal's steps since the last call, and the end once it came, to the hub. A step is
+    /// journaled before the mission's next call, so in lockstep a step shows at the tick where
+    /// the mission went on: the same tick for the same seed.
+    fn publish_steps(&mut self, hub: Option<&Hub>, time_us: u64) {
+        let (Some(hub), Some(journal)) = (hub, &self.journal) else {
+            return;
+        };
+        if journal.len() > self.published {
+            for step in journal.steps_from(self.published) {
+                self.published += 1;
+                hub.publish(&Sample::Event(RunEvent::MissionStep {
+                    t_us: time_us,
+                    step: Arc::new(step),
+                }));
+            }
+        }
+        if let Some((_, end)) = self.end.as_ref().filter(|_| !self.end_published) {
+            self.end_published = true;
+            hub.publish(&Sample::Event(RunEvent::MissionEnded {
+                t_us: time_us,
+                end: end.to_string().into(),
+            }));
         }
     }
 
@@ -184,6 +223,7 @@ impl MissionPort {
             };
             self.take(call, t, time_us, core, env, queued);
         }
+        self.publish_steps(env.hub, time_us);
         &self.commands
     }
 

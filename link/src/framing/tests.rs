@@ -221,3 +221,53 @@ fn a_false_start_does_not_hold_back_a_whole_frame_behind_it() {
     assert_eq!(read_all(&mut reader, &whole[whole.len() - 1..]).len(), 1);
     assert_eq!(reader.stats().bad_frames(), 0);
 }
+
+#[test]
+fn a_tap_sees_each_frame_written_and_each_frame_accepted_but_not_the_noise_between() {
+    use crate::wire_tap::{WireClock, WireTap};
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicU64;
+    let (tx, rx) = crossbeam_channel::bounded(16);
+    let clock = WireClock::default();
+    let dropped = Arc::new(AtomicU64::new(0));
+    let mut writer = FrameWriter::new(1, 1);
+    writer.set_tap(Some(WireTap::new(
+        tx.clone(),
+        0,
+        clock.clone(),
+        dropped.clone(),
+    )));
+    let mut reader = FrameReader::<MavMessage>::new();
+    reader.set_tap(Some(WireTap::new(tx, 1, clock.clone(), dropped)));
+    clock.set(5);
+    let first = writer.encode(&heartbeat()).to_vec();
+    clock.set(7);
+    let second = writer.encode(&ack()).to_vec();
+    let mut stream = vec![0xFD, 3, 0, 9];
+    stream.extend_from_slice(&first);
+    stream.extend_from_slice(&[1, 2, 3]);
+    stream.extend_from_slice(&second);
+    let mut corrupt = second.clone();
+    corrupt[12] ^= 0x40;
+    stream.extend_from_slice(&corrupt);
+    clock.set(9);
+    assert_eq!(read_all(&mut reader, &stream).len(), 2);
+    assert_eq!(
+        reader.last_frame(),
+        Some(&second[..]),
+        "the last frame returned"
+    );
+    let tapped: Vec<_> = rx
+        .try_iter()
+        .map(|f| (f.channel, f.time_us, f.bytes().to_vec()))
+        .collect();
+    assert_eq!(
+        tapped,
+        vec![
+            (0, 5, first.clone()),
+            (0, 7, second.clone()),
+            (1, 9, first),
+            (1, 9, second)
+        ]
+    );
+}

@@ -140,6 +140,9 @@ impl Endpoint {
             };
             match sample {
                 Sample::Tick(tick) => {
+                    if let Some(clock) = &self.wire_clock {
+                        clock.set(tick.telemetry.time_us);
+                    }
                     self.vehicle.update(&tick);
                     self.follow_mission();
                 }
@@ -161,6 +164,16 @@ impl Endpoint {
                 }
                 Sample::Event(RunEvent::MissionLog(text)) => {
                     self.text(MavSeverity::MAV_SEVERITY_INFO, &text)
+                }
+                // A step is the ground station's to follow in the heartbeat and the mode.
+                Sample::Event(RunEvent::MissionStep { .. }) => {}
+                Sample::Event(RunEvent::MissionEnded { end, .. }) => {
+                    let severity = if end.starts_with("completed") {
+                        MavSeverity::MAV_SEVERITY_INFO
+                    } else {
+                        MavSeverity::MAV_SEVERITY_WARNING
+                    };
+                    self.text(severity, &format!("mission {end}"));
                 }
                 Sample::Event(RunEvent::Ended(_)) => return true,
             }
