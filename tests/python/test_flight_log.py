@@ -207,6 +207,29 @@ def test_a_ground_station_links_traffic_is_logged_frame_for_frame(tmp_path):
     assert len(lines) == len(received)
 
 
+def test_identify_takes_every_identify_period_of_a_log(tmp_path):
+    """A mission that excites y twice: `ballbot identify LOG` identifies both periods, each in a
+    folder of its own, and `--period 2` only the second; a period the log lacks is refused."""
+    mission = tmp_path / "twice.rhai"
+    mission.write_text("wait(0.2);\narm();\nwait(1.8);\n"
+                       "let first = identify(excite(#{ plane: \"y\" }));\n"
+                       "let second = identify(excite(#{ plane: \"y\" }));\n")
+    log = tmp_path / "twice.mcap"
+    ballbot("sitl", "--mission", mission, "--seed", "5", "--gcs", "none", "--log", log)
+    out = ballbot("identify", log, "--out", tmp_path / "id").stdout
+    assert "2 IDENTIFY period(s)" in out, out
+    assert "IDENTIFY period 1 of 2" in out and "IDENTIFY period 2 of 2" in out, out
+    first = json.loads((tmp_path / "id" / "period-1" / "identification.json").read_text())
+    second = json.loads((tmp_path / "id" / "period-2" / "identification.json").read_text())
+    assert first[0]["plane"] == second[0]["plane"] == "y"
+    assert first[0]["p"] != second[0]["p"], "two recordings, two estimates"
+    only = ballbot("identify", log, "--period", "2").stdout
+    assert "IDENTIFY period 2 of 2" in only and "period 1 of 2" not in only, only
+    refused = ballbot("identify", log, "--period", "3", check=False)
+    assert refused.returncode != 0
+    assert "--period 3, but the log has 2 IDENTIFY period(s)" in refused.stderr, refused.stderr
+
+
 def test_two_seeded_runs_give_byte_identical_logs(logs, tmp_path):
     again = tmp_path / "pipeline-again.mcap"
     ballbot("sitl", "--gcs", "none", "--log", again)
