@@ -61,7 +61,9 @@ pub enum FlightError {
 /// Runs `core` against `board` with `clients` attached.
 ///
 /// # Errors
-/// [`FlightError`]: a client that cannot start, a board error, a log that cannot be finished.
+/// [`FlightError`]: a client that cannot start, or a board error. A helper thread that fails
+/// (the recorder among them) is in the summary's `thread_failures`, not an error: the flight
+/// went on without it.
 pub fn fly(
     board: &mut dyn hal::Board,
     core: &mut Core,
@@ -107,7 +109,8 @@ pub fn fly(
     }
     let (mission_run, mut port) = match clients.mission {
         Some((mission, args)) => {
-            let (run, port) = MissionRun::start(mission, args, clients.lockstep, clients.models);
+            let (run, port) =
+                MissionRun::start(mission, args, clients.lockstep, clients.models, hub.watch());
             (Some(run), Some(port))
         }
         None => (None, None),
@@ -127,10 +130,17 @@ pub fn fly(
     if let Some(live) = live {
         live.finish();
     }
-    let log = recorder.map(Recorder::finish).transpose();
+    // A recorder that failed has said why through the watch: the flight keeps its report.
+    let log = recorder.and_then(|r| r.finish().ok());
+    let mut summary = summary?;
+    // What failed after the last tick (the log's last chunk, a link's goodbye).
+    let end = summary.sim_seconds;
+    summary
+        .thread_failures
+        .extend(hub.watch().take().into_iter().map(|f| (end, f)));
     Ok(Flight {
-        summary: summary?,
-        log: log?,
+        summary,
+        log,
         links,
         mission,
     })

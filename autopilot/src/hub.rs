@@ -117,6 +117,8 @@ pub enum RunEvent {
         /// How.
         end: Arc<str>,
     },
+    /// A helper thread (the recorder, a ground-station link, ...) failed; the run goes on.
+    ThreadFailed(Arc<crate::watch::ThreadFailure>),
     /// The run ended, in this mode.
     Ended(Mode),
 }
@@ -146,6 +148,7 @@ pub struct Hub {
     requests: Sender<Request>,
     incoming: Receiver<Request>,
     subscribers: Vec<Subscriber>,
+    watch: crate::watch::ThreadWatch,
 }
 
 impl Default for Hub {
@@ -168,6 +171,12 @@ impl HubClient {
     /// Samples dropped because this client's queue was full.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// The counter of [`HubClient::dropped`], to read after the client itself has gone (a
+    /// lossless client's queue must go with its thread, or the run would wait on it forever).
+    pub fn dropped_counter(&self) -> Arc<AtomicU64> {
+        self.dropped.clone()
     }
 }
 
@@ -231,6 +240,7 @@ impl Hub {
             requests,
             incoming,
             subscribers: Vec::new(),
+            watch: crate::watch::ThreadWatch::default(),
         }
     }
 
@@ -259,6 +269,11 @@ impl Hub {
             samples,
             dropped,
         }
+    }
+
+    /// Where the clients' threads report that they failed (the run reports it on).
+    pub fn watch(&self) -> &crate::watch::ThreadWatch {
+        &self.watch
     }
 
     /// A sender of commands only.

@@ -27,6 +27,7 @@ pub mod runtime;
 pub mod saved_model;
 pub mod sitl;
 pub mod stats;
+pub mod watch;
 
 pub use crate::core::{Core, Telemetry, TickOutput};
 pub use design::{LqrDesign, ModelSource, design_lqr};

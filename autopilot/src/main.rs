@@ -630,6 +630,25 @@ fn track_arg(text: &str) -> std::result::Result<(TrackSpec, String), String> {
 }
 
 /// How a mission ended, as the command's result: a failure is an error (after the report).
+/// A helper thread that failed (the recorder, a ground-station link, ...) fails the command
+/// once the run is over and its report written: the robot went on, but without it.
+fn threads_result(failures: &[autopilot::report::ThreadFailureEntry]) -> Result<()> {
+    match failures {
+        [] => Ok(()),
+        [f, rest @ ..] => anyhow::bail!(
+            "at {:.3} s the {} thread failed: {}{}",
+            f.t,
+            f.thread,
+            f.message,
+            if rest.is_empty() {
+                String::new()
+            } else {
+                format!(" ({} more in the report's thread_failures)", rest.len())
+            }
+        ),
+    }
+}
+
 fn mission_result(mission: Option<&autopilot::mission::MissionReport>) -> Result<()> {
     match mission.map(|m| &m.end) {
         Some(missions::MissionEnd::Failed {
@@ -726,6 +745,7 @@ fn main() -> Result<()> {
                 anyhow::bail!("the robot fell");
             }
             mission_result(done.mission.as_ref())?;
+            threads_result(&done.report.thread_failures)?;
         }
         Cmd::Run {
             hal,
@@ -791,6 +811,7 @@ fn main() -> Result<()> {
                 save_model_file(path, &done.params, &done.summary.identifications)?;
             }
             mission_result(done.mission.as_ref())?;
+            threads_result(&done.report.thread_failures)?;
         }
         Cmd::Check { mission } => {
             let limits = autopilot::mission::limits(&Params::default());

@@ -10,6 +10,7 @@ import zlib
 import os
 import pathlib
 import random
+import resource
 import signal
 import socket
 import subprocess
@@ -228,6 +229,36 @@ def test_identify_takes_every_identify_period_of_a_log(tmp_path):
     refused = ballbot("identify", log, "--period", "3", check=False)
     assert refused.returncode != 0
     assert "--period 3, but the log has 2 IDENTIFY period(s)" in refused.stderr, refused.stderr
+
+
+def test_a_recorder_that_fails_mid_run_is_reported_and_the_run_goes_on(tmp_path):
+    """The process may write files of at most 300 kB (RLIMIT_FSIZE, SIGXFSZ ignored): the
+    log's writes fail mid-run with "File too large". SITL at --speed max waits for its
+    recorder, so a recorder gone must not hold the run: it ends on time, its report names the
+    failure, and the command fails after it."""
+    def limit_file_size():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+
+    log = tmp_path / "big.mcap"
+    report = tmp_path / "report.json"
+    result = subprocess.run([BALLBOT, "sitl", "--balance", "pid", "--duration", "20",
+                             "--gcs", "none", "--log", str(log), "--report", str(report)],
+                            capture_output=True, text=True, env=ENV, timeout=120,
+                            preexec_fn=limit_file_size)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert "the recorder thread failed: the flight log stopped" in result.stderr, result.stderr
+    r = json.loads(report.read_text())
+    assert r["sim_seconds"] >= 19.9 and not r["fallen"], r["sim_seconds"]
+    [failure] = r["thread_failures"]
+    assert failure["thread"] == "recorder" and "File too large" in failure["message"], failure
+    assert 0 < failure["t"] < 20
+    assert r["log"] is None
+    # What was written before is a log that `ballbot log recover` makes whole.
+    recovered = tmp_path / "recovered.mcap"
+    ballbot("log", "recover", log, "--out", recovered)
+    summary, messages = read_all(recovered)
+    assert len(messages) > 1000
 
 
 def test_two_seeded_runs_give_byte_identical_logs(logs, tmp_path):

@@ -64,7 +64,8 @@ fn ground_station_takes_over(command: Command) -> Takeover {
         }
         carried_out
     });
-    let (mission_run, mut port) = MissionRun::start(mission, Map::new(), true, [false; 2]);
+    let (mission_run, mut port) =
+        MissionRun::start(mission, Map::new(), true, [false; 2], &Default::default());
     let summary = run_with_mission(
         &mut board,
         &mut core,
@@ -136,7 +137,8 @@ fn a_wait_resumes_at_the_tick_its_time_has_come_and_commands_go_out_in_it() {
     let mission = Mission::parse("timing.rhai", text, None, Limits::default()).unwrap();
     let mut core = Core::new(Params::default());
     let mut board = SimBoard::new(Plant::new(PlantParams::default(), 1));
-    let (mission_run, mut port) = MissionRun::start(mission, Map::new(), true, [false; 2]);
+    let (mission_run, mut port) =
+        MissionRun::start(mission, Map::new(), true, [false; 2], &Default::default());
     let mut modes = Vec::new();
     run_with_mission(
         &mut board,

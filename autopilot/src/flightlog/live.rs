@@ -26,7 +26,7 @@ pub struct LiveView {
     server: WebSocketServerHandle,
     stop: Arc<AtomicBool>,
     client: HubClient,
-    handle: JoinHandle<Result<(), LogError>>,
+    handle: JoinHandle<Option<Result<(), LogError>>>,
 }
 
 impl std::fmt::Debug for LiveView {
@@ -103,9 +103,16 @@ impl LiveView {
             core,
         );
         let (samples, flag) = (client.clone(), stop.clone());
-        let handle = std::thread::Builder::new()
-            .name("live-view".into())
-            .spawn(move || worker.run(&samples, &flag).map(|_| ()))
+        let watch = hub.watch().clone();
+        let handle = hub
+            .watch()
+            .spawn("live-view", None, move || {
+                let served = worker.run(&samples, &flag).map(|_| ());
+                if let Err(e) = &served {
+                    watch.report("live-view", format!("the live view stopped: {e}"));
+                }
+                served
+            })
             .map_err(|e| failed(address, e.to_string()))?;
         Ok(Self {
             address: format!("{host}:{port}"),

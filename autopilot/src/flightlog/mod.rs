@@ -35,8 +35,8 @@ pub enum LogError {
         /// Why.
         error: std::io::Error,
     },
-    /// The MCAP library refused it.
-    #[error("{}: {error}", path.display())]
+    /// The MCAP library refused it (with the cause it gives, such as the I/O error).
+    #[error("{}: {}", path.display(), with_cause(error))]
     Mcap {
         /// The file.
         path: PathBuf,
@@ -51,6 +51,14 @@ pub enum LogError {
         /// What is wrong.
         what: String,
     },
+}
+
+/// An MCAP error with the error under it ("I/O error from writing": which one).
+fn with_cause(error: &mcap::McapError) -> String {
+    match std::error::Error::source(error) {
+        Some(cause) => format!("{error}: {cause}"),
+        None => error.to_string(),
+    }
 }
 
 /// Where a run's log goes (`--log PATH | none`, else a file in `LOG_DIR`).

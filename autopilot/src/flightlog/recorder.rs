@@ -95,8 +95,10 @@ pub struct RecorderReport {
 pub struct Recorder {
     path: PathBuf,
     stop: Arc<AtomicBool>,
-    client: HubClient,
-    handle: JoinHandle<Result<RecorderReport, LogError>>,
+    /// The samples the recorder's queue dropped (the queue itself lives in the thread only: a
+    /// thread that failed must not leave a lossless queue for the run to wait on).
+    dropped: Arc<AtomicU64>,
+    handle: JoinHandle<Option<Result<RecorderReport, LogError>>>,
     wire: crossbeam_channel::Sender<link::TappedFrame>,
     wire_channels: WireChannels,
     wire_dropped: Arc<AtomicU64>,
@@ -111,6 +113,7 @@ impl Recorder {
     /// [`LogError`] when the file cannot be created.
     pub fn start(hub: &mut Hub, settings: RecorderSettings, core: &Core) -> Result<Self, LogError> {
         let writer = LogWriter::create(&settings.path, &settings.metadata)?;
+        let watch = hub.watch().clone();
         let client = if settings.lossless {
             hub.connect_lossless(QUEUE)
         } else {
@@ -127,25 +130,18 @@ impl Recorder {
             .get("board")
             .cloned()
             .unwrap_or_else(|| "board".into());
-        let samples = client.clone();
+        let dropped = client.dropped_counter();
+        let samples = client;
         let flag = stop.clone();
-        let handle = std::thread::Builder::new()
-            .name("recorder".into())
-            .spawn(move || {
-                let done = worker.run(&samples, &flag)?;
-                let path = done.sink.path.clone();
-                let (chunks, bytes) = done.sink.finish()?;
-                Ok(RecorderReport {
-                    path,
-                    messages: done.messages,
-                    dropped: 0,
-                    chunks,
-                    bytes,
-                    cpu_seconds: done.cpu_seconds,
-                    vehicle_seconds: done.vehicle_seconds,
-                    wire_frames: done.wire_frames,
-                    wire_dropped: 0,
-                })
+        let reports = watch.clone();
+        let handle = watch
+            .spawn("recorder", None, move || {
+                let written = record(worker, &samples, &flag);
+                if let Err(e) = &written {
+                    // The run goes on without its log; it hears of it at its next tick.
+                    reports.report("recorder", format!("the flight log stopped: {e}"));
+                }
+                written
             })
             .map_err(|e| LogError::Io {
                 path: settings.path.clone(),
@@ -154,7 +150,7 @@ impl Recorder {
         Ok(Self {
             path: settings.path,
             stop,
-            client,
+            dropped,
             handle,
             wire,
             wire_channels,
@@ -202,18 +198,40 @@ impl Recorder {
     pub fn finish(self) -> Result<RecorderReport, LogError> {
         self.stop.store(true, Ordering::Relaxed);
         let mut report = match self.handle.join() {
-            Ok(result) => result?,
-            Err(_) => {
+            Ok(Some(result)) => result?,
+            Ok(None) | Err(_) => {
                 return Err(LogError::Format {
                     path: self.path,
-                    what: "the recorder thread panicked".into(),
+                    what: "the recorder thread panicked (the run's thread_failures say why)".into(),
                 });
             }
         };
-        report.dropped = self.client.dropped();
+        report.dropped = self.dropped.load(Ordering::Relaxed);
         report.wire_dropped = self.wire_dropped.load(Ordering::Relaxed);
         Ok(report)
     }
+}
+
+/// The recorder thread: the samples into the file until the run ends, then the file finished.
+fn record(
+    worker: Worker<LogWriter>,
+    samples: &HubClient,
+    stop: &AtomicBool,
+) -> Result<RecorderReport, LogError> {
+    let done = worker.run(samples, stop)?;
+    let path = done.sink.path.clone();
+    let (chunks, bytes) = done.sink.finish()?;
+    Ok(RecorderReport {
+        path,
+        messages: done.messages,
+        dropped: 0,
+        chunks,
+        bytes,
+        cpu_seconds: done.cpu_seconds,
+        vehicle_seconds: done.vehicle_seconds,
+        wire_frames: done.wire_frames,
+        wire_dropped: 0,
+    })
 }
 
 /// The MCAP writer with our channels.

@@ -42,7 +42,7 @@ pub struct GcsOptions {
 /// Running ground-station links.
 #[derive(Debug)]
 pub struct GroundStations {
-    links: Vec<(String, JoinHandle<LinkReport>)>,
+    links: Vec<(String, JoinHandle<Option<LinkReport>>)>,
     stop: Arc<AtomicBool>,
 }
 
@@ -102,9 +102,9 @@ impl GroundStations {
             let params = params.clone();
             let flag = stop.clone();
             let name = address.to_string();
-            let handle = std::thread::Builder::new()
-                .name(format!("gcs {name}"))
-                .spawn(move || {
+            let handle = hub
+                .watch()
+                .spawn(&format!("gcs {name}"), None, move || {
                     lower_priority();
                     endpoint::Endpoint::new(config, client, params).serve(&flag)
                 })
@@ -120,12 +120,10 @@ impl GroundStations {
         self.links
             .into_iter()
             .map(|(address, handle)| {
-                handle.join().unwrap_or_else(|_| {
-                    tracing::error!(link = %address, "the ground-station link panicked");
-                    LinkReport {
-                        address,
-                        ..LinkReport::default()
-                    }
+                // A link that panicked was reported by the watch; its counters are gone.
+                handle.join().ok().flatten().unwrap_or_else(|| LinkReport {
+                    address,
+                    ..LinkReport::default()
                 })
             })
             .collect()

@@ -44,17 +44,20 @@ pub struct MissionReport {
 pub struct MissionRun {
     name: String,
     journal: Journal,
-    thread: JoinHandle<MissionEnd>,
+    thread: JoinHandle<Option<MissionEnd>>,
 }
 
 impl MissionRun {
     /// Starts `mission` with `args`; the port goes to the run loop (`lockstep` in SITL).
-    /// `models`: whether the run starts with a model of x, y (`has_model` before any call).
+    /// `models`: whether the run starts with a model of x, y (`has_model` before any call). A
+    /// panic of the mission's thread is reported to `watch` (the port then sees the thread gone
+    /// and ends the mission as failed).
     pub fn start(
         mission: Mission,
         args: Map,
         lockstep: bool,
         models: [bool; 2],
+        watch: &crate::watch::ThreadWatch,
     ) -> (MissionRun, MissionPort) {
         let (calls_tx, calls_rx) = crossbeam_channel::bounded(1);
         let (answers_tx, answers_rx) = crossbeam_channel::bounded(1);
@@ -62,12 +65,10 @@ impl MissionRun {
         let port = MissionPort::new(calls_rx, answers_tx, lockstep).with_journal(journal.clone());
         let name = mission.name().to_string();
         let thread_journal = journal.clone();
-        let thread = std::thread::Builder::new()
-            .name("mission".to_string())
-            // Room for the deepest recursion MIS_CALL_DEPTH allows: the engine's "stack
-            // overflow" error comes before the thread's own stack runs out.
-            .stack_size(64 << 20)
-            .spawn(move || {
+        // Room for the deepest recursion MIS_CALL_DEPTH allows: the engine's "stack overflow"
+        // error comes before the thread's own stack runs out.
+        let thread = watch
+            .spawn("mission", Some(64 << 20), move || {
                 let vehicle = LinkedVehicle::new(calls_tx.clone(), answers_rx, models);
                 let end = mission.run(Box::new(vehicle), args, &thread_journal);
                 let _ = calls_tx.send(protocol::Call::Ended(end.clone()));
@@ -93,8 +94,8 @@ impl MissionRun {
     /// returns aborted) and reports.
     pub fn finish(self) -> MissionReport {
         let end = match self.thread.join() {
-            Ok(end) => end,
-            Err(_) => MissionEnd::Failed {
+            Ok(Some(end)) => end,
+            Ok(None) | Err(_) => MissionEnd::Failed {
                 message: "the mission thread panicked".to_string(),
                 line: 0,
                 column: 0,

@@ -130,6 +130,17 @@ pub struct RefusalReport {
 }
 
 /// The report.
+/// A helper thread that failed.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ThreadFailureEntry {
+    /// When the run heard of it, s since the first frame.
+    pub t: f64,
+    /// The thread.
+    pub thread: String,
+    /// The panic's message or the error it stopped on.
+    pub message: String,
+}
+
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Report {
     /// Format version.
@@ -162,6 +173,9 @@ pub struct Report {
     pub identification: Vec<IdentificationEntry>,
     /// Identification workers that failed (panicked), with the message.
     pub identification_failures: Vec<String>,
+    /// Helper threads that failed (the recorder, a ground-station link, the live view, the
+    /// mission) while the robot went on.
+    pub thread_failures: Vec<ThreadFailureEntry>,
     /// LQR designs per plane.
     pub lqr: BTreeMap<String, LqrReport>,
     /// Tracking results.
@@ -235,6 +249,15 @@ impl Report {
             truth: None,
             identification: identification_entries(&summary.identifications),
             identification_failures: summary.identification_failures.clone(),
+            thread_failures: summary
+                .thread_failures
+                .iter()
+                .map(|(t, f)| ThreadFailureEntry {
+                    t: *t,
+                    thread: f.thread.clone(),
+                    message: f.message.clone(),
+                })
+                .collect(),
             lqr: BTreeMap::new(),
             tracking: summary.tracking.iter().cloned().collect(),
             mpc: MpcReport::of(summary),
@@ -314,6 +337,12 @@ impl Report {
         }
         for failure in &self.identification_failures {
             out.push_str(&format!("  {failure}\n"));
+        }
+        for f in &self.thread_failures {
+            out.push_str(&format!(
+                "  at {:.3} s the {} thread failed: {}\n",
+                f.t, f.thread, f.message
+            ));
         }
         for (plane, lqr) in &self.lqr {
             out.push_str(&format!(

@@ -76,6 +76,13 @@ fn summary() -> RunSummary {
             },
         ],
         identification_failures: vec!["the identification failed: singular".to_string()],
+        thread_failures: vec![(
+            4.5,
+            crate::watch::ThreadFailure {
+                thread: "recorder".to_string(),
+                message: "No space left on device".to_string(),
+            },
+        )],
         hub_dropped: 3,
         tracking: Some(TrackingReport {
             kind: "smooth-step".to_string(),
@@ -196,6 +203,10 @@ const KEYS: &[&str] = &[
     "refusals[].t",
     "seed",
     "sim_seconds",
+    "thread_failures",
+    "thread_failures[].message",
+    "thread_failures[].t",
+    "thread_failures[].thread",
     "tick",
     "tick.overruns",
     "tick.us_p50",
@@ -251,6 +262,8 @@ fn the_report_carries_identification_failures_and_dropped_samples() {
         "the identification failed: singular"
     );
     assert_eq!(json["hub_dropped"], 3);
+    assert_eq!(json["thread_failures"][0]["thread"], "recorder");
+    assert_eq!(json["thread_failures"][0]["t"], 4.5);
     assert_eq!(json["mpc"]["solves"], 10);
     assert_eq!(json["tracking"][0]["settle_s"], 3.0);
 }

@@ -10,6 +10,7 @@ mod pacing;
 mod schedule;
 mod statistics;
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::Sender;
@@ -99,6 +100,9 @@ pub struct RunSummary {
     pub identifications: Vec<IdentifyOutcome>,
     /// Identification workers that failed (panicked), with the message.
     pub identification_failures: Vec<String>,
+    /// Helper threads that failed (the recorder, a ground-station link, the mission, the live
+    /// view), with the vehicle time (s since the first frame) the run heard of it.
+    pub thread_failures: Vec<(f64, crate::watch::ThreadFailure)>,
     /// Telemetry samples the hub's clients were too slow to take.
     pub hub_dropped: u64,
     /// How TRACK followed its reference (the last TRACK period).
@@ -335,6 +339,7 @@ pub fn run_with_mission(
     let mut schedule = Schedule::new(&config.schedule);
     let mut identifier = identification::Identifier::default();
     let mut results = identification::Results::default();
+    let mut thread_failures = Vec::new();
     let mut inbox = Inbox::new();
     let mut silence = SilenceWatch::new();
     let mut first_time: Option<u64> = None;
@@ -445,6 +450,13 @@ pub fn run_with_mission(
         }
         let link = board_link(board, stats.frame_timeouts);
         publish_tick(hub, &frame, &out, tick_us, tick_period, link, core);
+        if let Some(hub) = hub {
+            for failure in hub.watch().take() {
+                let failure = Arc::new(failure);
+                hub.publish(&Sample::Event(RunEvent::ThreadFailed(failure.clone())));
+                thread_failures.push((t, (*failure).clone()));
+            }
+        }
         if let Some(port) = mission.as_deref_mut() {
             let mut env = mission::Env {
                 identifier: &mut identifier,
@@ -510,6 +522,7 @@ pub fn run_with_mission(
         frame_timeouts: stats.frame_timeouts,
         identifications: results.identifications,
         identification_failures: results.failures,
+        thread_failures,
         hub_dropped: hub.map_or(0, Hub::dropped),
         tracking,
         mpc_counts: stats.mpc_counts,

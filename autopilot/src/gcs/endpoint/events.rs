@@ -162,6 +162,9 @@ impl Endpoint {
                 Sample::Event(RunEvent::IdentificationFailed(why)) => {
                     self.text(MavSeverity::MAV_SEVERITY_ERROR, &why)
                 }
+                Sample::Event(RunEvent::ThreadFailed(failure)) => {
+                    self.text(MavSeverity::MAV_SEVERITY_CRITICAL, &failure.to_string())
+                }
                 Sample::Event(RunEvent::MissionLog(text)) => {
                     self.text(MavSeverity::MAV_SEVERITY_INFO, &text)
                 }
