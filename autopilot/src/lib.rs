@@ -5,6 +5,7 @@
 // Index loops over planes and matrix entries read like the maths they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod campaign;
 pub mod conditioning;
 pub mod control;
 pub mod core;

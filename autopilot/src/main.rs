@@ -210,6 +210,10 @@ enum Cmd {
         /// The log (MCAP).
         file: PathBuf,
     },
+    /// The paper's pipeline on many plants drawn around a plant file, in parallel: each
+    /// plant's identification against its own linearization, its 20 cm step, the spread
+    /// (a table, campaign.json, campaign.md, errors.png/svg). Exit status 1 if a plant failed.
+    Campaign(autopilot::campaign::cli::CampaignArgs),
     /// List the parameters (name, value, range, unit, description).
     Params {
         /// Read values from this file first.
@@ -524,6 +528,24 @@ fn save_model_file(
     Ok(())
 }
 
+/// `ballbot campaign`: runs it, prints the table, writes the report; fails if a plant did.
+fn campaign_command(args: &autopilot::campaign::cli::CampaignArgs) -> Result<()> {
+    let options = args.options();
+    let report = autopilot::campaign::run_campaign(&options, |line| eprintln!("{line}"))?;
+    print!("{}", report.table());
+    for path in autopilot::campaign::write_report(&report, &options.out)? {
+        println!("  written: {}", path.display());
+    }
+    if report.summary.failed > 0 {
+        anyhow::bail!(
+            "{} of {} plants failed (the verdict column says why)",
+            report.summary.failed,
+            report.summary.plants
+        );
+    }
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     init_tracing(cli.verbose);
@@ -784,6 +806,7 @@ fn main() -> Result<()> {
                 ),
             }
         }
+        Cmd::Campaign(args) => campaign_command(&args)?,
         Cmd::Params { params, save } => {
             let values = match &params {
                 Some(path) => Params::load(path)?,

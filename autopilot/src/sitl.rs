@@ -228,10 +228,22 @@ pub fn run_sitl(options: &SitlOptions) -> Result<Report, SitlError> {
 /// # Errors
 /// As [`run_sitl`].
 pub fn run_sitl_full(options: &SitlOptions) -> Result<SitlRun, SitlError> {
-    let mut plant_params = match &options.plant {
+    let plant_params = match &options.plant {
         Some(path) => PlantParams::load(path)?,
         None => PlantParams::default(),
     };
+    run_sitl_on(options, plant_params)
+}
+
+/// Runs SITL on `plant_params` (in place of `options.plant`'s file, which only names the plant
+/// in the report): what `ballbot campaign` runs for each plant it draws.
+///
+/// # Errors
+/// As [`run_sitl`].
+pub fn run_sitl_on(
+    options: &SitlOptions,
+    mut plant_params: PlantParams,
+) -> Result<SitlRun, SitlError> {
     if let Some(tilt) = options.initial_tilt_deg {
         plant_params.sim.hold_tilt_deg = tilt;
         plant_params.validate("--initial-tilt")?;

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Why a plant file was refused.
 #[derive(Debug, thiserror::Error)]
@@ -39,7 +39,7 @@ pub enum PlantFileError {
 }
 
 /// The ball.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Ball {
     /// Radius r, m.
@@ -51,7 +51,7 @@ pub struct Ball {
 }
 
 /// The omniwheels, as one virtual planar wheel per plane.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Wheel {
     /// Radius rw, m.
@@ -63,7 +63,7 @@ pub struct Wheel {
 }
 
 /// The body above the ball.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Body {
     /// Mass mA, kg.
@@ -75,7 +75,7 @@ pub struct Body {
 }
 
 /// Viscous friction.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Friction {
     /// b4 on the ball's rotation, N m s.
@@ -85,7 +85,7 @@ pub struct Friction {
 }
 
 /// The stepper motors, each a stiff velocity servo.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Motor {
     /// Steps per revolution.
@@ -99,7 +99,7 @@ pub struct Motor {
 }
 
 /// The yaw axis.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Yaw {
     /// Decay time constant of a free body's yaw rate, s.
@@ -109,7 +109,7 @@ pub struct Yaw {
 }
 
 /// The inertial measurement unit.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Imu {
     /// Tilt noise, deg (standard deviation).
@@ -123,7 +123,7 @@ pub struct Imu {
 }
 
 /// The trackball riding on the ball.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Trackball {
     /// Resolution, counts per inch.
@@ -133,7 +133,7 @@ pub struct Trackball {
 }
 
 /// The simulation itself.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Sim {
     /// Integration steps per second.
@@ -147,7 +147,7 @@ pub struct Sim {
 }
 
 /// Everything the simulated plant needs, as in a plant file.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PlantParams {
     /// Gravitational acceleration g, m/s^2.
@@ -316,6 +316,11 @@ impl PlantParams {
         Ok(())
     }
 
+    /// The plant as plant-file TOML (every value, read back unchanged by [`Self::from_toml`]).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a plant's values are numbers, arrays and tables")
+    }
+
     /// The frame period, s.
     pub fn frame_period(&self) -> f64 {
         1.0 / f64::from(self.sim.frame_hz)
@@ -370,6 +375,15 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("colour"), "{err}");
+    }
+
+    #[test]
+    fn a_plant_written_as_toml_reads_back_bit_for_bit() {
+        let mut params = PlantParams::default();
+        params.body.mass = 4.5 * 1.123_456_789_012_345;
+        params.friction.ball = 0.1 + 0.2;
+        let back = PlantParams::from_toml(&params.to_toml(), "written.toml").unwrap();
+        assert_eq!(back, params);
     }
 
     #[test]
