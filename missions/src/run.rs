@@ -162,8 +162,14 @@ impl Mission {
         folder: Option<&Path>,
         limits: Limits,
     ) -> Result<Self, MissionError> {
-        let engine = engine(&limits, folder, Arc::new(Budget::default()));
-        let mut ast = engine.compile(source).map_err(|e| {
+        let mut engine = engine(&limits, folder, Arc::new(Budget::default()));
+        // A name that is no variable (a call cut short, a typo) is an error here, with its
+        // place, not a failure at run time after arming; `args` is the one the run provides.
+        engine.set_strict_variables(true);
+        // A variable, not a constant: the optimizer would put this empty map in its place.
+        let mut scope = Scope::new();
+        scope.push("args", Dynamic::from_map(Map::new()));
+        let mut ast = engine.compile_with_scope(&scope, source).map_err(|e| {
             let position = e.position();
             MissionError::Syntax {
                 name: name.to_string(),

@@ -159,3 +159,34 @@ fn every_function_in_the_table_is_registered_with_its_argument_counts() {
         }
     }
 }
+
+#[test]
+fn a_name_that_is_no_variable_is_an_error_before_the_run() {
+    // GIVEN a mission cut short in the middle of a call, and one with a typo in a variable
+    for (source, name, line, column) in [
+        ("arm();\nwait(1);\nwait_unt", "wait_unt", 3, 1),
+        (
+            "let plane = \"y\";\nexcite(#{ plane: plnae });",
+            "plnae",
+            2,
+            18,
+        ),
+    ] {
+        // WHEN it is parsed
+        match parse(source) {
+            // THEN it is refused with the name and its place, before anything runs
+            Err(MissionError::Syntax {
+                line: l,
+                column: c,
+                message,
+                ..
+            }) => {
+                assert!(message.contains(name), "{message}");
+                assert_eq!((l, c), (line, column), "{message}");
+            }
+            other => panic!("{source:?}: expected a syntax error, got {other:?}"),
+        }
+    }
+    // AND `args`, a function's parameters and an import's alias are variables
+    assert!(parse("let p = args.plane;\nfn f(x) { x + 1 }\nlet y = f(2);").is_ok());
+}
