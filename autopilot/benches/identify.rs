@@ -1,9 +1,10 @@
 //! Identification of 200 s (two periods: 100 s to estimate, 100 s to validate) of 200 Hz data
-//! from a simulated IDENTIFY run of the y plane. The file it identifies is written to
+//! from a simulated IDENTIFY run of the y plane, by each method (the excited lines, the
+//! simulation error). The file it identifies is written to
 //! `target/identify-bench-experiment.json` for `bench/identify_scipy.py`.
 
 use autopilot::identify::experiment::Experiment;
-use autopilot::identify::{IdentifySettings, identify_plane};
+use autopilot::identify::{IdentifySettings, Method, identify_plane};
 use autopilot::runtime::run;
 use autopilot::sitl::record_identify_config;
 use autopilot::{Core, Params};
@@ -23,22 +24,30 @@ fn experiment() -> Experiment {
 fn bench(c: &mut Criterion) {
     let experiment = experiment();
     let params = Params::default();
-    let settings = IdentifySettings::default();
     let mut group = c.benchmark_group("identify");
     group.sample_size(10);
-    group.bench_function("y_plane_200s_at_200hz", |b| {
-        b.iter(|| {
-            identify_plane(
-                &experiment,
-                &experiment.planes[0],
-                &params,
-                &settings,
-                None,
-                None,
-            )
-            .unwrap()
-        })
-    });
+    for (name, method) in [
+        ("y_plane_200s_at_200hz_lines", Method::Lines),
+        ("y_plane_200s_at_200hz_simulation", Method::Simulation),
+    ] {
+        let settings = IdentifySettings {
+            method,
+            ..IdentifySettings::default()
+        };
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                identify_plane(
+                    &experiment,
+                    &experiment.planes[0],
+                    &params,
+                    &settings,
+                    None,
+                    None,
+                )
+                .unwrap()
+            })
+        });
+    }
     group.finish();
 }
 

@@ -711,10 +711,7 @@ fn main() -> Result<()> {
                 let have: Vec<_> = data.planes.iter().map(|r| r.plane.as_str()).collect();
                 anyhow::bail!("the experiment has no plane `{plane}` (it has {have:?})");
             }
-            let settings = IdentifySettings {
-                fit_min: params.get(autopilot::P::ID_FIT_MIN),
-                ..IdentifySettings::default()
-            };
+            let settings = IdentifySettings::from_params(&params);
             let mut results = Vec::new();
             for record in data
                 .planes

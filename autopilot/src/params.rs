@@ -113,6 +113,8 @@ declare_params! {
     ID_PERIODS = "ID_PERIODS", "periods", [2.0, 20.0], 2.0, "Excitation periods recorded (100 s each): the first estimates, the second validates.";
     ID_LEAD_S = "ID_LEAD_S", "s", [0.0, 60.0], 5.0, "Excitation before recording starts (lets the loop settle into the periodic response).";
     ID_PHASES = "ID_PHASES", "enum", [0.0, 1.0], 0.0, "Multisine phases: 0 zero (the paper), 1 Schroeder.";
+    ID_DESIGN = "ID_DESIGN", "enum", [0.0, 1.0], 0.0, "Multisine amplitudes on the paper's lines: 0 the paper's, 1 designed for the default plant (less tilt per information).";
+    ID_METHOD = "ID_METHOD", "enum", [0.0, 1.0], 1.0, "How p1..p8 are fitted: 0 the simulation error over every sample, 1 the excited lines weighted by their noise.";
     ID_FIT_MIN = "ID_FIT_MIN", "%", [0.0, 100.0], 40.0, "A model is accepted only if every validation fit reaches this (the paper accepted 68 / 46 / 43 %).";
     // LQR, designed on the ZOH-discretized model.
     LQR_Q_Y = "LQR_Q_Y", "1/m^2", [0.0, 1.0e9], 20.0, "LQR state weight on the position.";

@@ -6,7 +6,9 @@ use std::path::PathBuf;
 
 use autopilot::identify::direct::direct_least_squares;
 use autopilot::identify::experiment::Experiment;
-use autopilot::identify::{Identification, IdentifyError, IdentifySettings, identify_plane};
+use autopilot::identify::{
+    Identification, IdentifyError, IdentifySettings, Method, identify_plane,
+};
 use autopilot::runtime::{install_model, run};
 use autopilot::sitl::record_identify_config;
 use autopilot::{Mode, ModelSource, Params, PlanarModel};
@@ -14,6 +16,16 @@ use hal::{Board, LinearModel, Plane, Plant, PlantParams, SimBoard};
 
 /// Records an IDENTIFY run of the y plane; returns it with the plant's true `p1..p8`.
 fn record(seed: u64, plant: PlantParams) -> (Experiment, [f64; 8]) {
+    let (experiment, truth, _) = record_run(seed, plant);
+    (experiment, truth)
+}
+
+/// [`record`] of the default plant, with the largest tilt of the run after its first 2 s, deg.
+fn record_with_tilt(seed: u64) -> (Experiment, [f64; 8], f64) {
+    record_run(seed, PlantParams::default())
+}
+
+fn record_run(seed: u64, plant: PlantParams) -> (Experiment, [f64; 8], f64) {
     let plant = Plant::new(plant, seed);
     let truth = plant.linearize().paper_parameters();
     let mut board = SimBoard::new(plant);
@@ -25,7 +37,7 @@ fn record(seed: u64, plant: PlantParams) -> (Experiment, [f64; 8]) {
     assert!(!summary.fallen, "the robot fell during IDENTIFY");
     let experiment = Experiment::load(&path).unwrap();
     let _ = std::fs::remove_file(&path);
-    (experiment, truth)
+    (experiment, truth, summary.tilt_deg.max_abs())
 }
 
 fn identify(
@@ -234,4 +246,109 @@ fn bad_data_is_refused_with_the_reason_never_made_a_model() {
             id.fit_percent
         ),
     }
+}
+
+/// One identification's `p`, its predicted standard deviations, and the run's max |tilt| (deg).
+type Run = ([f64; 8], [f64; 8], f64);
+
+/// Identifications of `seeds` by each method, recorded in two threads.
+fn identify_seeds(seeds: std::ops::RangeInclusive<u64>) -> [Vec<Run>; 2] {
+    let seeds: Vec<u64> = seeds.collect();
+    let chunks: Vec<Vec<u64>> = seeds
+        .chunks(seeds.len().div_ceil(2))
+        .map(|c| c.to_vec())
+        .collect();
+    let runs: Vec<[Run; 2]> = std::thread::scope(|s| {
+        let handles: Vec<_> = chunks
+            .into_iter()
+            .map(|chunk| {
+                s.spawn(move || {
+                    chunk
+                        .into_iter()
+                        .map(|seed| {
+                            let (experiment, truth, max_tilt) = record_with_tilt(seed);
+                            [Method::Lines, Method::Simulation].map(|method| {
+                                let settings = IdentifySettings {
+                                    method,
+                                    ..IdentifySettings::default()
+                                };
+                                let id = identify_plane(
+                                    &experiment,
+                                    &experiment.planes[0],
+                                    &Params::default(),
+                                    &settings,
+                                    Some(truth),
+                                    None,
+                                )
+                                .unwrap();
+                                assert!(id.accepted, "seed {seed} {method:?}: {}", id.reason);
+                                (id.p, id.p_sigma.expect("a predicted sd"), max_tilt)
+                            })
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    [0, 1].map(|m| runs.iter().map(|r| r[m]).collect())
+}
+
+/// Per parameter: the spread over the runs (sample standard deviation over |truth|, %) and the
+/// ratio of that standard deviation to the mean predicted one.
+fn spread_and_ratio(runs: &[Run], truth: &[f64; 8]) -> [(f64, f64); 8] {
+    let n = runs.len() as f64;
+    std::array::from_fn(|i| {
+        let mean = runs.iter().map(|r| r.0[i]).sum::<f64>() / n;
+        let observed =
+            (runs.iter().map(|r| (r.0[i] - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let predicted = runs.iter().map(|r| r.1[i]).sum::<f64>() / n;
+        (100.0 * observed / truth[i].abs(), observed / predicted)
+    })
+}
+
+/// Over 20 seeds of the paper's experiment: the default method (the excited lines) spreads
+/// each p by at most 1.5 % of its value at no more than 3.2 deg of tilt; the predicted standard
+/// deviation of the simulation-error fit is its spread within a factor of 1.5 (the issue's
+/// honest check); the lines' prediction is never optimistic (spread at most 1.5 times it) and
+/// at most twice too pessimistic (on these seeds it is 1.3 to 1.8 times the spread for p1, p4,
+/// p7: docs/identification.md).
+#[test]
+fn over_20_seeds_the_spread_of_each_p_is_within_1_5_percent_and_its_sd_is_honest() {
+    let truth = Plant::new(PlantParams::default(), 1)
+        .linearize()
+        .paper_parameters();
+    let [lines, simulation] = identify_seeds(1..=20);
+    let mut bad = Vec::new();
+    let mut table = Vec::new();
+    let by_lines = spread_and_ratio(&lines, &truth);
+    let by_simulation = spread_and_ratio(&simulation, &truth);
+    for i in 0..8 {
+        let (spread, ratio) = by_lines[i];
+        let (sim_spread, sim_ratio) = by_simulation[i];
+        table.push(format!(
+            "p{}: lines spread {spread:.2} % (observed / predicted {ratio:.2}), simulation \
+             spread {sim_spread:.2} % ({sim_ratio:.2})",
+            i + 1
+        ));
+        if spread > 1.5 {
+            bad.push(format!("p{}: spread {spread:.2} % over 1.5 %", i + 1));
+        }
+        if !(1.0 / 1.5..=1.5).contains(&sim_ratio) {
+            bad.push(format!(
+                "p{}: simulation observed / predicted {sim_ratio:.2}",
+                i + 1
+            ));
+        }
+        if !(0.5..=1.5).contains(&ratio) {
+            bad.push(format!("p{}: lines observed / predicted {ratio:.2}", i + 1));
+        }
+    }
+    let max_tilt = lines.iter().map(|r| r.2).fold(0.0, f64::max);
+    println!("{}\nmax tilt {max_tilt:.2} deg", table.join("\n"));
+    assert!(max_tilt <= 3.25, "max tilt {max_tilt:.2} deg");
+    assert!(bad.is_empty(), "{bad:?}\n{}", table.join("\n"));
 }

@@ -40,6 +40,8 @@ struct Gains {
     id_planes: [bool; 2],
     id_length: f64,
     id_lead_in: f64,
+    /// ID_DESIGN: the designed amplitudes instead of the paper's.
+    id_designed: bool,
     id_phases: Phases,
 }
 
@@ -92,6 +94,7 @@ impl Gains {
             id_planes: crate::params::id_planes_of(p.get(P::ID_PLANES)),
             id_length: p.get(P::ID_PERIODS).round() * multisine::PERIOD,
             id_lead_in: p.get(P::ID_LEAD_S),
+            id_designed: p.get(P::ID_DESIGN) >= 0.5,
             id_phases: if p.get(P::ID_PHASES) >= 0.5 {
                 Phases::Schroeder
             } else {
@@ -551,7 +554,13 @@ impl Core {
     fn excitation_from(&self, start_us: u64) -> Excitation {
         let g = &self.gains;
         let excited = |i: usize, offset| {
-            Multisine::paper(g.id_alpha, offset, g.id_phases).scaled_if(g.id_planes[i])
+            let m = Multisine::paper(g.id_alpha, offset, g.id_phases);
+            let m = if g.id_designed {
+                m.with_amplitudes(multisine::DESIGNED_AMPLITUDES)
+            } else {
+                m
+            };
+            m.scaled_if(g.id_planes[i])
         };
         // Both planes at once: x on lines one bin above y's, so they never collide.
         let both = g.id_planes[0] && g.id_planes[1];

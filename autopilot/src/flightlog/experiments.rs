@@ -65,10 +65,7 @@ pub fn write_identification_figures(
     let Some(period) = identify_periods(log)?.pop() else {
         return Ok(Vec::new());
     };
-    let settings = crate::identify::IdentifySettings {
-        fit_min: period.params.get(crate::P::ID_FIT_MIN),
-        ..crate::identify::IdentifySettings::default()
-    };
+    let settings = crate::identify::IdentifySettings::from_params(&period.params);
     let mut written = Vec::new();
     for record in &period.experiment.planes {
         let Ok(id) = crate::identify::identify_plane(

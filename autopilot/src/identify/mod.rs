@@ -12,7 +12,10 @@
 pub mod closed_loop;
 pub mod direct;
 pub mod experiment;
+pub mod frequency_fit;
+pub mod frequency_response;
 pub mod initial;
+pub mod lines;
 pub mod lm;
 pub mod multisine;
 pub mod plots;
@@ -64,6 +67,13 @@ pub struct Identification {
     pub plane: String,
     /// `p1..p8`.
     pub p: [f64; 8],
+    /// The standard deviation of each of `p1..p8`, predicted from the data: the estimate's
+    /// covariance at the excited lines, with the noise there estimated from the bins beside
+    /// them ([`frequency_fit::covariance`]). `None` when it cannot be formed.
+    pub p_sigma: Option<[f64; 8]>,
+    /// How `p` was fitted: "lines" (on the excited lines, weighted by the noise) or
+    /// "simulation" (the simulation error over the estimation period).
+    pub method: String,
     /// Where LM started.
     pub p_initial: [f64; 8],
     /// The estimated offset of the tilt measurement, rad.
@@ -117,9 +127,33 @@ pub enum IdentifyError {
     Diverged(String),
 }
 
+/// How `p1..p8` are fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// The simulation error of the closed loop over the estimation period, the initial state
+    /// and the tilt offset estimated with `p` (Levenberg-Marquardt on every sample).
+    Simulation,
+    /// The excited lines of the estimation period, weighted by the inverse of the noise's
+    /// covariance at each ([`frequency_fit`]); the initial state and offset are then fitted
+    /// with `p` held, for the validation's simulation.
+    Lines,
+}
+
+impl Method {
+    /// Its name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Simulation => "simulation",
+            Method::Lines => "lines",
+        }
+    }
+}
+
 /// Settings of an identification.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IdentifySettings {
+    /// How `p` is fitted.
+    pub method: Method,
     /// Accept only when every validation fit reaches this, percent.
     pub fit_min: f64,
     /// LM iteration limit.
@@ -128,9 +162,25 @@ pub struct IdentifySettings {
     pub skip_seconds: f64,
 }
 
+impl IdentifySettings {
+    /// The settings the parameters ask for (`ID_METHOD`, `ID_FIT_MIN`).
+    pub fn from_params(params: &Params) -> Self {
+        Self {
+            method: if params.get(crate::P::ID_METHOD) >= 0.5 {
+                Method::Lines
+            } else {
+                Method::Simulation
+            },
+            fit_min: params.get(crate::P::ID_FIT_MIN),
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for IdentifySettings {
     fn default() -> Self {
         Self {
+            method: Method::Lines,
             fit_min: 40.0,
             max_iterations: 100,
             skip_seconds: 1.0,
@@ -279,22 +329,91 @@ pub fn identify_plane(
         problem.measured.iter().map(|m| m[0]).sum::<f64>() / problem.measured.len() as f64;
     let x0 = [first[0] - offset0, first[1], first[2]];
     let n_res = problem.residual_count();
-    let mut start = p_initial.to_vec();
-    start.extend_from_slice(&x0);
-    start.push(offset0);
-    let outcome = lm::levenberg_marquardt(&start, n_res, settings.max_iterations, |v, out| {
-        let p: [f64; 8] = v[..8].try_into().expect("8 parameters");
-        let x0: [f64; 3] = v[8..11].try_into().expect("3 initial states");
-        problem.residuals(&p, &x0, v[11], out)
-    });
-    if !outcome.cost.is_finite() || outcome.x.iter().any(|v| !v.is_finite()) {
-        return Err(IdentifyError::Diverged(
-            "the simulation error is not finite".into(),
-        ));
+    let context = frequency_fit::LoopContext {
+        controller: &controller,
+        ts,
+        radius: experiment.ball_radius,
+    };
+    let line_data = lines::LineData::of(record, 0, period_samples, &bins);
+    let (p, x0, offset, iterations, converged) = match settings.method {
+        Method::Simulation => {
+            let mut start = p_initial.to_vec();
+            start.extend_from_slice(&x0);
+            start.push(offset0);
+            let outcome =
+                lm::levenberg_marquardt(&start, n_res, settings.max_iterations, |v, out| {
+                    let p: [f64; 8] = v[..8].try_into().expect("8 parameters");
+                    let x0: [f64; 3] = v[8..11].try_into().expect("3 initial states");
+                    problem.residuals(&p, &x0, v[11], out)
+                });
+            if !outcome.cost.is_finite() || outcome.x.iter().any(|v| !v.is_finite()) {
+                return Err(IdentifyError::Diverged(
+                    "the simulation error is not finite".into(),
+                ));
+            }
+            (
+                outcome.x[..8].try_into().expect("8 parameters"),
+                outcome.x[8..11].try_into().expect("3 initial states"),
+                outcome.x[11],
+                outcome.iterations,
+                outcome.converged,
+            )
+        }
+        Method::Lines => {
+            let diverged = |why: &str| IdentifyError::Diverged(why.into());
+            let data = line_data
+                .as_ref()
+                .ok_or_else(|| diverged("no noise estimate at the excited lines"))?;
+            let outcome = frequency_fit::fit(
+                &context,
+                data,
+                &frequency_fit::Weighting::Noise,
+                &p_initial,
+                settings.max_iterations,
+            )
+            .ok_or_else(|| diverged("the noise at the excited lines is singular"))?;
+            if !outcome.cost.is_finite() || outcome.x.iter().any(|v| !v.is_finite()) {
+                return Err(diverged("the error at the excited lines is not finite"));
+            }
+            let p: [f64; 8] = outcome.x[..].try_into().expect("8 parameters");
+            // The initial state and offset for the validation's simulation, p held.
+            let start = [x0[0], x0[1], x0[2], offset0];
+            let held = lm::levenberg_marquardt(&start, n_res, 10, |v, out| {
+                let x: [f64; 3] = v[..3].try_into().expect("3 initial states");
+                problem.residuals(&p, &x, v[3], out)
+            });
+            if !held.cost.is_finite() {
+                return Err(diverged("the simulation error is not finite"));
+            }
+            (
+                p,
+                held.x[..3].try_into().expect("3 initial states"),
+                held.x[3],
+                outcome.iterations,
+                outcome.converged,
+            )
+        }
+    };
+    let weighting = match settings.method {
+        Method::Simulation => frequency_fit::Weighting::Channels(scale),
+        Method::Lines => frequency_fit::Weighting::Noise,
+    };
+    let mut covariance = line_data
+        .as_ref()
+        .and_then(|data| frequency_fit::covariance(&context, data, &weighting, &p));
+    if settings.method == Method::Lines
+        && let Some(cov) = covariance.as_mut()
+    {
+        // The covariance's shape comes from the noise beside the lines, its level from how far
+        // the second period's lines move the estimate (the noise weighting's prediction alone
+        // is up to twice too pessimistic on the simulated plant; docs/identification.md).
+        if let Some(level) =
+            period_level(&context, record, period_samples, &bins, &p_initial, &p, cov)
+        {
+            *cov *= level;
+        }
     }
-    let p: [f64; 8] = outcome.x[..8].try_into().expect("8 parameters");
-    let x0: [f64; 3] = outcome.x[8..11].try_into().expect("3 initial states");
-    let offset = outcome.x[11];
+    let p_sigma = covariance.map(|cov| frequency_fit::standard_deviations(&cov));
 
     // Validation: a pure simulation of both periods from the estimated initial state.
     let whole = Segment {
@@ -364,7 +483,7 @@ pub fn identify_plane(
                     d.max_abs_eig
                 ),
             ),
-            Ok(_) if !outcome.converged => (false, "the fit did not converge".into()),
+            Ok(_) if !converged => (false, "the fit did not converge".into()),
             Ok(_) => (
                 true,
                 "validation fits above the threshold and a stabilising LQR".into(),
@@ -374,6 +493,8 @@ pub fn identify_plane(
     Ok(Identification {
         plane: record.plane.clone(),
         p,
+        p_sigma,
+        method: settings.method.name().to_string(),
         p_initial,
         tilt_offset: offset,
         initial_state: x0,
@@ -381,12 +502,38 @@ pub fn identify_plane(
         fit_truth_percent,
         accepted,
         reason,
-        iterations: outcome.iterations,
+        iterations,
         seconds: started.elapsed().as_secs_f64(),
         samples: need,
         lines,
         lqr_max_abs_eig,
     })
+}
+
+/// The level of the estimate's covariance `cov` measured by the second period: the lines of
+/// the second period fitted alone give `p2`, and `(p2 - p) / 2` has the covariance `cov` if it
+/// is right, so the mean of its squared Mahalanobis distance over the 8 parameters scales it.
+fn period_level(
+    context: &frequency_fit::LoopContext,
+    record: &PlaneRecord,
+    n: usize,
+    bins: &[usize; 5],
+    start: &[f64; 8],
+    p: &[f64; 8],
+    cov: &nalgebra::SMatrix<f64, 8, 8>,
+) -> Option<f64> {
+    let second = lines::LineData::of(record, n, n, bins)?;
+    let fit = frequency_fit::fit(
+        context,
+        &second,
+        &frequency_fit::Weighting::Noise,
+        start,
+        100,
+    )?;
+    let diff = nalgebra::SVector::<f64, 8>::from_iterator((0..8).map(|i| fit.x[i] - p[i]));
+    let distance = (diff.transpose() * cov.try_inverse()? * diff)[0] / 2.0;
+    let level = distance / 8.0;
+    (level.is_finite() && level > 0.0 && fit.converged).then_some(level)
 }
 
 fn line_checks(
@@ -454,7 +601,8 @@ pub fn validation_outputs(
 }
 
 /// Writes the identification's figures into `dir`: `identification_{plane}_fit.{ext}` (the
-/// first 20 s of the validation period) and `identification_{plane}_lines.{ext}`.
+/// first 20 s of the validation period), `identification_{plane}_parameters.{ext}` (each p's
+/// predicted standard deviation) and `identification_{plane}_lines.{ext}`.
 ///
 /// # Errors
 /// [`plots::PlotError`].
@@ -480,6 +628,18 @@ pub fn write_plots(
             &simulated[..n],
             experiment.ts,
         )?;
+        written.push(path);
+    }
+    if let Some(sigma) = &id.p_sigma {
+        let path = dir.join(format!("identification_{}_parameters.{ext}", id.plane));
+        let worst = (0..8)
+            .map(|i| 100.0 * sigma[i] / id.p[i].abs())
+            .fold(0.0, f64::max);
+        let title = format!(
+            "plane {}: predicted standard deviation of p1..p8 (largest {worst:.2} %)",
+            id.plane
+        );
+        plots::plot_parameters(&path, &title, &id.p, sigma)?;
         written.push(path);
     }
     let path = dir.join(format!("identification_{}_lines.{ext}", id.plane));

@@ -4,6 +4,12 @@ use std::f64::consts::PI;
 
 /// The paper's amplitudes, m/s (0.14, 1, 0.27, 0.14, 0.125 cm/s).
 pub const PAPER_AMPLITUDES: [f64; 5] = [0.0014, 0.01, 0.0027, 0.0014, 0.00125];
+/// Amplitudes designed for the paper's lines from a first model of the default plant, m/s
+/// (0.075, 0.125, 1, 0.5, 1.25 cm/s): the predicted standard deviation of the worst parameter
+/// (p1) halves at the same bound on the tilt, by moving power from 0.43 and 0.64 Hz, where each
+/// cm/s tilts the body most, to 0.7 Hz and to 3.4 and 5.1 Hz, where it tilts it little
+/// (docs/identification.md, "A better experiment").
+pub const DESIGNED_AMPLITUDES: [f64; 5] = [0.00075, 0.00125, 0.01, 0.005, 0.0125];
 /// The paper's frequencies, Hz. All are multiples of 0.01 Hz: the signal repeats every 100 s.
 pub const PAPER_FREQUENCIES: [f64; 5] = [0.43, 0.64, 0.7, 3.4, 5.1];
 /// The period of the paper's lines, s.
@@ -34,6 +40,12 @@ pub struct Multisine {
 }
 
 impl Multisine {
+    /// The paper's lines with `amplitudes` (m/s, before `alpha`) instead of the paper's.
+    pub fn with_amplitudes(mut self, amplitudes: [f64; 5]) -> Self {
+        self.amplitudes = amplitudes;
+        self
+    }
+
     /// The paper's lines, scaled by `alpha`, shifted by `offset_bins` resolution bins (so two
     /// planes excited at once use lines that do not collide).
     pub fn paper(alpha: f64, offset_bins: u32, phases: Phases) -> Self {

@@ -217,3 +217,62 @@ fn line_panels<DB: DrawingBackend>(
 pub fn plot_lines(path: &Path, title: &str, lines: &[LineCheck]) -> Result<(), PlotError> {
     draw!(path, (1200, 450), line_panels(title, lines))
 }
+
+fn parameter_panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    p: &[f64; 8],
+    sigma: &[f64; 8],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let relative: Vec<f64> = (0..8).map(|i| 100.0 * sigma[i] / p[i].abs()).collect();
+    let top = relative.iter().copied().fold(0.0, f64::max).max(1e-6) * 2.4;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.5f64..8.5f64, -top..top)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_labels(8)
+        .x_label_formatter(&|v| format!("p{}", v.round() as i64))
+        .y_desc("p - identified [% of |p|]")
+        .y_label_formatter(&|v| format!("{v:.1}"))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (k, style, label) in [
+        (2.0, BLUE.mix(0.35).stroke_width(8), "±2 sd"),
+        (1.0, BLUE.stroke_width(3), "±1 sd"),
+    ] {
+        chart
+            .draw_series(relative.iter().enumerate().map(|(i, r)| {
+                ErrorBar::new_vertical((i + 1) as f64, -k * r, 0.0, k * r, style, 12)
+            }))
+            .map_err(|e| e.to_string())?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// The identified parameters' predicted standard deviations, each relative to its value, as
+/// error bars (±1 and ±2 sd).
+///
+/// # Errors
+/// [`PlotError`] when the file cannot be drawn.
+pub fn plot_parameters(
+    path: &Path,
+    title: &str,
+    p: &[f64; 8],
+    sigma: &[f64; 8],
+) -> Result<(), PlotError> {
+    draw!(path, (900, 500), parameter_panel(title, p, sigma))
+}

@@ -4,6 +4,14 @@ use std::fmt::Write as _;
 
 use super::{Identification, IdentifyError};
 
+fn method_text(method: &str) -> &'static str {
+    match method {
+        "lines" => "the excited lines of the first period, weighted by the noise there",
+        "simulation" => "the simulation error over the first period",
+        _ => "an unknown method",
+    }
+}
+
 /// A Markdown report: per plane the parameters (against the truth when known), the fits and
 /// the excited lines.
 pub fn markdown(
@@ -25,33 +33,47 @@ pub fn markdown(
             "Accepted: **{}** ({}). {} samples, {} LM iterations, {:.3} s.\n",
             id.accepted, id.reason, id.samples, id.iterations, id.seconds
         );
-        out.push_str("| parameter | identified | initial |");
+        let _ = writeln!(out, "Fitted on {}.\n", method_text(&id.method));
+        out.push_str("| parameter | identified | sd | sd % | initial |");
         if truth.is_some() {
-            out.push_str(" truth | error |");
+            out.push_str(" truth | error | error / sd |");
         }
         out.push('\n');
         out.push_str(if truth.is_some() {
-            "|---|---|---|---|---|\n"
+            "|---|---|---|---|---|---|---|---|\n"
         } else {
-            "|---|---|---|\n"
+            "|---|---|---|---|---|\n"
         });
         for i in 0..8 {
+            let sigma = id.p_sigma.map(|s| s[i]);
             let _ = write!(
                 out,
-                "| p{} | {:.6} | {:.6} |",
+                "| p{} | {:.6} | {} | {} | {:.6} |",
                 i + 1,
                 id.p[i],
+                sigma.map_or("-".into(), |s| format!("{s:.2e}")),
+                sigma.map_or("-".into(), |s| format!(
+                    "{:.2} %",
+                    100.0 * s / id.p[i].abs()
+                )),
                 id.p_initial[i]
             );
             if let Some(t) = truth {
                 let _ = write!(
                     out,
-                    " {:.6} | {:+.2} % |",
+                    " {:.6} | {:+.2} % | {} |",
                     t[i],
-                    100.0 * (id.p[i] - t[i]) / t[i]
+                    100.0 * (id.p[i] - t[i]) / t[i],
+                    sigma.map_or("-".into(), |s| format!("{:+.1}", (id.p[i] - t[i]) / s))
                 );
             }
             out.push('\n');
+        }
+        if id.p_sigma.is_some() {
+            out.push_str(
+                "\nsd: the predicted standard deviation, from the estimate's covariance at the \
+                 excited lines with the noise measured in the bins beside them.\n",
+            );
         }
         let f = &id.fit_percent;
         let _ = writeln!(

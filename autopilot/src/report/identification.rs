@@ -72,6 +72,14 @@ impl IdentificationEntry {
         }
     }
 
+    /// The predicted standard deviations of `p1..p8`, when the identification gave them.
+    pub fn p_sigma(&self) -> Option<[f64; 8]> {
+        match self {
+            Self::Identified(id) => id.p_sigma,
+            Self::Failed(_) => None,
+        }
+    }
+
     /// The identified `p1..p8`, when the identification ran.
     pub fn p(&self) -> Option<[f64; 8]> {
         match self {

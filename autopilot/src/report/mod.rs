@@ -311,6 +311,15 @@ impl Report {
                     .map(|p| p.map(fmt_num).join(", "))
                     .unwrap_or_default()
             ));
+            if let (Some(p), Some(sigma)) = (id.p(), id.p_sigma()) {
+                let relative: Vec<String> = (0..8)
+                    .map(|i| format!("{:.2}", 100.0 * sigma[i] / p[i].abs()))
+                    .collect();
+                out.push_str(&format!(
+                    "    predicted sd of p1..p8: {} %\n",
+                    relative.join(", ")
+                ));
+            }
         }
         for failure in &self.identification_failures {
             out.push_str(&format!("  {failure}\n"));

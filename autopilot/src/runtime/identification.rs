@@ -31,18 +31,25 @@ impl IdentifyOutcome {
     /// was accepted, and the fits.
     pub fn summary(&self) -> String {
         match &self.result {
-            Ok(id) => format!(
-                "{}: {} fits {:.0}/{:.0}/{:.0} %",
-                self.plane,
-                if id.accepted {
-                    "model accepted,"
-                } else {
-                    "model refused,"
-                },
-                id.fit_percent.tilt,
-                id.fit_percent.pos_rate,
-                id.fit_percent.tilt_rate
-            ),
+            Ok(id) => {
+                let mut text = format!(
+                    "{}: {} fits {:.0}/{:.0}/{:.0} %",
+                    self.plane,
+                    if id.accepted {
+                        "model accepted,"
+                    } else {
+                        "model refused,"
+                    },
+                    id.fit_percent.tilt,
+                    id.fit_percent.pos_rate,
+                    id.fit_percent.tilt_rate
+                );
+                if let Some(sigma) = id.p_sigma {
+                    let worst = (0..8).map(|i| sigma[i] / id.p[i].abs()).fold(0.0, f64::max);
+                    text.push_str(&format!(", sd<={:.1}%", 100.0 * worst));
+                }
+                text
+            }
             Err(e) => format!("{}: no model: {e}", self.plane),
         }
     }
@@ -163,10 +170,7 @@ impl Identifier {
         let params = params.clone();
         let truth = config.truth;
         self.worker = Some(std::thread::spawn(move || {
-            let settings = IdentifySettings {
-                fit_min: params.get(P::ID_FIT_MIN),
-                ..IdentifySettings::default()
-            };
+            let settings = IdentifySettings::from_params(&params);
             identify(&experiment, &params, &settings, truth)
                 .into_iter()
                 .zip(&experiment.planes)
