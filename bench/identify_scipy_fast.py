@@ -117,10 +117,14 @@ def ours(experiment, method):
 
 
 def main():
+    global EXPERIMENT, BALLBOT
     ap = argparse.ArgumentParser()
     ap.add_argument("--slow", action="store_true", help="also run the plain-loop peer (about a minute)")
     ap.add_argument("--repeat", type=int, default=3, help="runs of each (the median is reported)")
+    ap.add_argument("--experiment", default=str(EXPERIMENT), help="the experiment file")
+    ap.add_argument("--ballbot", default=str(BALLBOT))
     args = ap.parse_args()
+    EXPERIMENT, BALLBOT = pathlib.Path(args.experiment), pathlib.Path(args.ballbot)
     if not EXPERIMENT.exists():
         sys.exit(f"{EXPERIMENT} is missing: run `cargo bench -p autopilot --bench identify` first")
     exp = json.loads(EXPERIMENT.read_text())
@@ -150,11 +154,11 @@ def main():
         return residuals
 
     peers = {
-        "lfilter, least_squares defaults (trf)": lambda: least_squares(residuals_with(simulate_lfilter), start),
-        "lfilter, least_squares trf x_scale='jac'": lambda: least_squares(
-            residuals_with(simulate_lfilter), start, x_scale="jac"),
-        "lfilter, least_squares lm (MINPACK)": lambda: least_squares(
-            residuals_with(simulate_lfilter), start, method="lm"),
+        "lfilter, least_squares trf (diff_step 1e-5)": lambda: least_squares(residuals_with(simulate_lfilter), start, diff_step=1e-5),
+        "lfilter, trf x_scale=jac (diff_step 1e-5)": lambda: least_squares(
+            residuals_with(simulate_lfilter), start, x_scale="jac", diff_step=1e-5),
+        "lfilter, lm MINPACK (diff_step 1e-5)": lambda: least_squares(
+            residuals_with(simulate_lfilter), start, method="lm", diff_step=1e-5),
     }
     if args.slow:
         peers["plain loop, least_squares lm (bench/identify_scipy.py)"] = lambda: least_squares(

@@ -62,7 +62,7 @@ fn whiteners(weighting: &Weighting, lines: &LineData) -> Option<Vec<Matrix3<C64>
         .noise
         .iter()
         .map(|phi| match weighting {
-            Weighting::Noise => phi.clone().cholesky()?.l().try_inverse(),
+            Weighting::Noise => (*phi).cholesky()?.l().try_inverse(),
             Weighting::Channels(scale) => Some(Matrix3::from_diagonal(
                 &nalgebra::Vector3::from(*scale).map(|s| C64::new(1.0 / s, 0.0)),
             )),

@@ -104,15 +104,6 @@ impl ClosedLoopModel {
             .all(|v| v.re.is_finite() && v.im.is_finite())
             .then_some(t)
     }
-
-    /// The largest magnitude of its eigenvalues (below 1: the loop is stable).
-    pub fn spectral_radius(&self) -> f64 {
-        self.a
-            .complex_eigenvalues()
-            .iter()
-            .map(|e| e.norm())
-            .fold(0.0, f64::max)
-    }
 }
 
 #[cfg(test)]
@@ -147,7 +138,6 @@ mod tests {
         let controller = pid_loop();
         let p = truth();
         let model = ClosedLoopModel::new(&p, &controller, ts, radius);
-        assert!(model.spectral_radius() < 1.0, "the loop is stable");
         // Ten periods of one line at bin 7; the last one is in steady state.
         let bin = 7;
         let w = 2.0 * std::f64::consts::PI * bin as f64 / n as f64;

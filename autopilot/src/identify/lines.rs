@@ -94,7 +94,7 @@ impl LineData {
             }
             cov /= C64::new(count as f64, 0.0);
             // A covariance must be positive definite to weight with (noise-free data is not).
-            cov.clone().cholesky()?;
+            cov.cholesky()?;
             noise.push(cov);
         }
         Some(Self {
@@ -133,14 +133,16 @@ mod tests {
     fn the_noise_beside_a_line_is_its_variance_and_the_line_is_left_out() {
         // White noise of variance s2 on every channel plus a strong line at bin 50.
         let n = 4000;
-        let s2 = 0.04;
+        let s2: f64 = 0.04;
         let mut state = 12345u64;
         let mut noise = || {
-            // A uniform variable scaled to variance s2 (its DFT is nearly Gaussian).
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * (12.0 * s2).sqrt()
+            // splitmix64, uniform in [-0.5, 0.5) scaled to variance s2.
+            state = state.wrapping_add(0x9E3779B97F4A7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+            z ^= z >> 31;
+            ((z >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * (12.0 * s2).sqrt()
         };
         let line = |k: usize| 5.0 * (2.0 * PI * 50.0 * k as f64 / n as f64).sin();
         let record = PlaneRecord {
