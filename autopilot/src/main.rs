@@ -387,10 +387,7 @@ fn identify_command(
         if let Some(heading) = heading {
             println!("\n## {heading}\n");
         }
-        let settings = IdentifySettings {
-            fit_min: params.get(autopilot::P::ID_FIT_MIN),
-            ..IdentifySettings::default()
-        };
+        let settings = IdentifySettings::from_params(params);
         let results: Vec<_> = records
             .iter()
             .map(|record| {
