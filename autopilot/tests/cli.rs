@@ -644,3 +644,25 @@ fn impossible_values_and_combinations_are_refused_before_anything_runs() {
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn a_log_that_cannot_be_written_is_refused_before_anything_runs() {
+    // /dev/full takes the file's creation and refuses its first bytes.
+    let out = ballbot(&[
+        "sitl",
+        "--balance",
+        "pid",
+        "--duration",
+        "1",
+        "--gcs",
+        "none",
+        "--log",
+        "/dev/full",
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("flight log: /dev/full") && stderr.contains("No space left on device"),
+        "{stderr}"
+    );
+}
