@@ -94,6 +94,30 @@ pub fn plant_file(bytes: &[u8]) {
     let _ = PlantParams::from_toml(&text, "fuzz");
 }
 
+/// A mission script: compiled and checked (what `ballbot check` does), and when it passes run
+/// on a vehicle that refuses every call (so it runs until its first call or its end) within a
+/// small operation budget. Every failure has a message.
+pub fn mission_script(bytes: &[u8]) {
+    use missions::{Journal, Limits, Map, Mission, MissionEnd, NoVehicle};
+    let text = String::from_utf8_lossy(bytes);
+    let limits = Limits {
+        operations: 10_000,
+        ..Limits::default()
+    };
+    let problems = Mission::problems_of("fuzz.rhai", &text, limits);
+    match Mission::parse("fuzz.rhai", &text, None, limits) {
+        Ok(mission) => {
+            assert!(problems.is_empty(), "parse passed what the check refused");
+            if let MissionEnd::Failed { message, .. } =
+                mission.run(Box::new(NoVehicle), Map::new(), &Journal::default())
+            {
+                assert!(!message.is_empty());
+            }
+        }
+        Err(_) => assert!(!problems.is_empty(), "a refused script lists no problem"),
+    }
+}
+
 /// An experiment file: refused, or identification runs on it to a result or a refusal.
 pub fn experiment_file(bytes: &[u8]) {
     let text = String::from_utf8_lossy(bytes);
