@@ -26,6 +26,6 @@ pub use limits::Limits;
 pub use rhai::{Dynamic, Map};
 pub use run::{Mission, MissionEnd, MissionError};
 pub use vehicle::{
-    Excitation, Fits, Identified, NoVehicle, PathSpec, PlaneModel, PlaneState, Recording,
-    Vehicle, VehicleError, VehicleState,
+    Excitation, Fits, Identified, NoVehicle, PathSpec, PlaneModel, PlaneState, Recording, Vehicle,
+    VehicleError, VehicleState,
 };
