@@ -97,10 +97,22 @@ pub fn fly(
             return Err(e.into());
         }
     };
-    let live = clients
+    let live = match clients
         .live
         .map(|address| LiveView::start(&mut hub, address, core))
-        .transpose()?;
+        .transpose()
+    {
+        Ok(live) => live,
+        Err(e) => {
+            // As above: the clients already started are finished, the log a valid file.
+            drop(hub);
+            stations.finish();
+            if let Some(recorder) = recorder {
+                recorder.finish().ok();
+            }
+            return Err(e.into());
+        }
+    };
     if let Some(live) = &live {
         eprintln!(
             "ballbot: live view on ws://{} (Foxglove WebSocket)",

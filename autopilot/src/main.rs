@@ -404,7 +404,13 @@ fn identify_command(
         if let Some(dir) = dir {
             write_identification(dir, data, &markdown, &outcomes)?;
         }
-        last_outcomes = Some((params, outcomes));
+        // `--save-model` keeps the last identification with an accepted model.
+        let accepted = outcomes
+            .iter()
+            .any(|o| o.result.as_ref().is_ok_and(|id| id.accepted));
+        if accepted || last_outcomes.is_none() {
+            last_outcomes = Some((params, outcomes));
+        }
     }
     if let (Some(path), Some((params, outcomes))) = (&save_model, &last_outcomes) {
         save_model_file(path, params, outcomes)?;

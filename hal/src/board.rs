@@ -41,9 +41,10 @@ pub trait Board: Send {
         None
     }
 
-    /// Copies the link's traffic from now on, both directions stamped with the time of the last
-    /// sensor frame (a sensor frame with its own). Returns false for a board without a wire (in
-    /// process), which ignores the taps.
+    /// Copies the link's traffic from now on (each frame of the dialect received, each frame
+    /// sent), both directions stamped with the time of our board's last sensor frame (a sensor
+    /// frame with its own). Returns false for a board without a wire (in process), which
+    /// ignores the taps.
     fn tap_wire(&mut self, _taps: link::LinkTaps) -> bool {
         false
     }

@@ -71,8 +71,12 @@ impl Board for MavlinkBoard {
         let deadline = Instant::now() + self.timeout;
         loop {
             while let Some(received) = self.reader.next_message() {
+                let h = received.header;
+                let ours = h.system_id == u32::from(SYSTEM_ID) && h.component_id == BOARD_COMPONENT;
                 if let Some((tap, clock)) = &self.tap {
-                    if let MavMessage::BALLBOT_SENSOR(data) = &received.message {
+                    // Our board's sensor frame sets the time its traffic is stamped with; a
+                    // foreign sender's frame is on the wire too, but its clock is not ours.
+                    if let (MavMessage::BALLBOT_SENSOR(data), true) = (&received.message, ours) {
                         clock.set(data.time_usec);
                     }
                     if let Some(bytes) = self.reader.last_frame() {
@@ -83,8 +87,7 @@ impl Board for MavlinkBoard {
                     // Only the microcontroller's own frames steer the motors: a sensor message
                     // from another system or component (a second board on a shared radio, a
                     // tool replaying a log) is ignored and counted.
-                    let h = received.header;
-                    if h.system_id != u32::from(SYSTEM_ID) || h.component_id != BOARD_COMPONENT {
+                    if !ours {
                         self.foreign += 1;
                         continue;
                     }

@@ -187,6 +187,23 @@ fn a_name_that_is_no_variable_is_an_error_before_the_run() {
             other => panic!("{source:?}: expected a syntax error, got {other:?}"),
         }
     }
-    // AND `args`, a function's parameters and an import's alias are variables
+    // AND `args` and a function's parameters are variables
     assert!(parse("let p = args.plane;\nfn f(x) { x + 1 }\nlet y = f(2);").is_ok());
+    // AND an import's alias is, below its import: in the script and in a function after it
+    let folder = fake::temp_folder("strict-imports");
+    std::fs::write(folder.join("steps.rhai"), "fn settle(s) { wait(s); }").unwrap();
+    let with_folder = |source: &str| {
+        Mission::parse("m.rhai", source, Some(&folder), Limits::default()).map(|_| ())
+    };
+    assert!(with_folder("import \"steps\" as steps;\nsteps::settle(1);").is_ok());
+    assert!(with_folder("import \"steps\" as steps;\nfn f() { steps::settle(1) }\nf();").is_ok());
+    // AND a function above the import does not know its alias yet (rhai's order)
+    match with_folder("fn f() { steps::settle(1) }\nimport \"steps\" as steps;\nf();") {
+        Err(MissionError::Syntax {
+            line: 1, message, ..
+        }) => {
+            assert!(message.contains("steps"), "{message}")
+        }
+        other => panic!("expected the alias unknown on line 1, got {other:?}"),
+    }
 }

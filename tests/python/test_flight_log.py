@@ -261,6 +261,23 @@ def test_a_recorder_that_fails_mid_run_is_reported_and_the_run_goes_on(tmp_path)
     assert len(messages) > 1000
 
 
+def test_a_mission_the_run_outlasts_is_logged_to_its_end(tmp_path):
+    """The run ends (--duration 5) while the mission waits for 60 s: `/mission` still has the
+    steps so far and the mission's end, aborted because the run ended."""
+    mission = tmp_path / "long.rhai"
+    mission.write_text("wait(0.2);\narm();\nwait(60);\n")
+    log = tmp_path / "long.mcap"
+    ballbot("sitl", "--mission", mission, "--duration", "5", "--gcs", "none", "--log", log)
+    _, messages = read_all(log)
+    steps = [json.loads(m.data) for _, c, m in messages if c.topic == "/mission"]
+    calls = [(s["call"], s["outcome"]) for s in steps if s["kind"] == "step"]
+    assert calls[0] == ("arm()", "ok"), calls
+    # The wait the run cut short is journaled with its abort.
+    assert calls[1][0] == "wait(60)" and "the run has ended" in calls[1][1], calls
+    assert steps[-1]["kind"] == "end", steps
+    assert steps[-1]["outcome"].startswith("aborted: the run has ended"), steps[-1]
+
+
 def test_two_seeded_runs_give_byte_identical_logs(logs, tmp_path):
     again = tmp_path / "pipeline-again.mcap"
     ballbot("sitl", "--gcs", "none", "--log", again)

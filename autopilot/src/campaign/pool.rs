@@ -14,14 +14,7 @@ pub fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-/// The text of a panic's payload.
-pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a panic without a message".to_string())
-}
+pub use crate::watch::panic_message;
 
 /// Runs `work` on every item on up to `jobs` threads; `done(index, result)` is called on the
 /// worker as each finishes (progress). An item whose work panicked is `Err(message)`.

@@ -208,9 +208,8 @@ impl<S: Sink> Worker<S> {
             Sample::Event(RunEvent::IdentificationFailed(why)) => {
                 self.log(self.last_time_us, level::ERROR, why.to_string())
             }
-            Sample::Event(RunEvent::ThreadFailed(failure)) => {
-                self.log(self.last_time_us, level::ERROR, failure.to_string())
-            }
+            // The watch's own error trace is on `/log` already.
+            Sample::Event(RunEvent::ThreadFailed(_)) => Ok(()),
             Sample::Event(RunEvent::MissionLog(text)) => {
                 self.log(self.last_time_us, level::INFO, text.to_string())
             }

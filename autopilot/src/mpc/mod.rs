@@ -586,18 +586,17 @@ impl DualModeMpc {
     }
 
     /// The positions the last solve (of kind `kind`, from `z0`) predicts over the horizon,
-    /// relative to the position the LQR holds: `out[k]` for step `k + 1`, `Gamma_p z0 + Theta_p
-    /// U`; the entries past the horizon are left alone. Allocation-free.
+    /// relative to the position the LQR holds: `out[k]` for step `k + 1`, the predictor
+    /// stepped forward (`z <- A_m z + B_m u_k`, O(25 N), the same as `Gamma_p z0 + Theta_p U`);
+    /// the entries past the horizon are left alone. Allocation-free.
     pub fn predicted_positions(&self, z0: &[f64; 5], kind: SolveKind, out: &mut [f32]) {
         let n = self.settings.horizon.min(out.len());
         let inputs = self.last_inputs(kind);
-        let (gamma, theta) = (&self.gamma[0], &self.theta[0]);
+        let mut z = SVector::<f64, 5>::from_column_slice(z0);
         for (k, slot) in out[..n].iter_mut().enumerate() {
-            let mut p: f64 = (0..5).map(|j| gamma[(k, j)] * z0[j]).sum();
-            if let Some(u) = inputs {
-                p += (0..=k).map(|j| theta[(k, j)] * u[j]).sum::<f64>();
-            }
-            *slot = p as f32;
+            let u = inputs.and_then(|u| u.get(k)).copied().unwrap_or(0.0);
+            z = self.a_m * z + self.b_m * u;
+            *slot = z[0] as f32;
         }
     }
 
@@ -738,6 +737,47 @@ mod tests {
         let params = Params::default();
         let design = design_lqr(&model, ModelSource::Truth, &params, 0.005).unwrap();
         DualModeMpc::new(&design, MpcSettings::new(&params), 0.005).unwrap()
+    }
+
+    #[test]
+    fn the_predicted_trajectory_is_the_condensed_prediction_of_the_solution() {
+        // GIVEN the MPC on each of its paths (unconstrained, least-distance dual,
+        // Goldfarb-Idnani, clarabel), from rest and from a state whose bounds bind
+        let mut paths = [mpc(), mpc(), mpc()];
+        paths[1].set_skip_soft_dual(true);
+        paths[2].set_skip_active_set(true);
+        let mut kinds = Vec::new();
+        for m in &mut paths {
+            for (z0, target) in [([0.0; 5], 0.05), ([0.0, 0.03, 0.12, 0.1, 0.0], 2.0)] {
+                let reference = vec![target; m.settings().horizon];
+                let (_, kind) = m.solve(&z0, &reference, false);
+                kinds.push(kind);
+                // WHEN its predicted positions are stepped forward
+                let mut out = [0.0f32; MAX_HORIZON];
+                m.predicted_positions(&z0, kind, &mut out);
+                // THEN they are Gamma_p z0 + Theta_p U of its input sequence
+                let n = m.settings().horizon;
+                let u = DVector::from_column_slice(&m.last_inputs(kind).unwrap()[..n]);
+                let z = SVector::<f64, 5>::from_column_slice(&z0);
+                let condensed = &m.gamma[0] * z + &m.theta[0] * u;
+                for k in 0..n {
+                    assert!(
+                        (f64::from(out[k]) - condensed[k]).abs() < 1e-5,
+                        "{kind:?}, step {k}: {} against {}",
+                        out[k],
+                        condensed[k]
+                    );
+                }
+            }
+        }
+        for kind in [
+            SolveKind::Unconstrained,
+            SolveKind::ActiveSet,
+            SolveKind::GoldfarbIdnani,
+            SolveKind::Clarabel,
+        ] {
+            assert!(kinds.contains(&kind), "{kind:?} not reached: {kinds:?}");
+        }
     }
 
     #[test]

@@ -129,7 +129,6 @@ pub struct RefusalReport {
     pub reason: String,
 }
 
-/// The report.
 /// A helper thread that failed.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ThreadFailureEntry {
@@ -141,6 +140,7 @@ pub struct ThreadFailureEntry {
     pub message: String,
 }
 
+/// The report.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Report {
     /// Format version.
@@ -336,7 +336,10 @@ impl Report {
             ));
             if let (Some(p), Some(sigma)) = (id.p(), id.p_sigma()) {
                 let relative: Vec<String> = (0..8)
-                    .map(|i| format!("{:.2}", 100.0 * sigma[i] / p[i].abs()))
+                    .map(|i| match sigma[i] / p[i].abs() {
+                        r if r.is_finite() => format!("{:.2}", 100.0 * r),
+                        _ => "-".to_string(),
+                    })
                     .collect();
                 out.push_str(&format!(
                     "    predicted sd of p1..p8: {} %\n",

@@ -81,6 +81,9 @@ pub struct Env<'a> {
     pub identify: &'a IdentifyConfig,
 }
 
+/// How long the run's end waits for a mission's script to take its abort and end.
+pub const FINISH_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// The loop's end of a mission.
 #[derive(Debug)]
 pub struct MissionPort {
@@ -567,13 +570,26 @@ impl MissionPort {
         });
     }
 
-    /// The run ends: the waiting call (if any) is answered with an abort.
-    pub fn finish(&mut self, t: f64, core: &Core, why: &str) {
+    /// The run ends: the waiting call (if any) is answered with an abort, and so is every call
+    /// after it until the script ends (a script still computing is not waited on past
+    /// [`FINISH_WAIT`]); its last steps and its end go to the hub, before the run's own end.
+    pub fn finish(&mut self, t: f64, core: &Core, why: &str, hub: Option<&Hub>) {
         if !matches!(self.pending, Pending::Running | Pending::Ended) {
             self.pending = Pending::Running;
             self.answer(Reply::Aborted(why.to_string()), t, core);
         }
         self.aborted.get_or_insert_with(|| why.to_string());
+        let deadline = std::time::Instant::now() + FINISH_WAIT;
+        while self.end.is_none() {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match self.calls.recv_timeout(left) {
+                Ok(Call::Ended(end)) => self.end = Some((t, end)),
+                Ok(_) => self.answer(Reply::Aborted(why.to_string()), t, core),
+                Err(_) => break,
+            }
+        }
+        let time_us = self.last.map_or(0, |telemetry| telemetry.time_us);
+        self.publish_steps(hub, time_us);
     }
 }
 

@@ -491,7 +491,7 @@ pub fn run_with_mission(
         pacer.wait_for(t);
     }
     if let Some(port) = mission {
-        port.finish(sim_seconds, core, "the run has ended");
+        port.finish(sim_seconds, core, "the run has ended", hub);
     }
     // The run ended before the identification did (a board faster than real time): its
     // result still belongs in the report (and `--save-model`), though nothing flew it.
