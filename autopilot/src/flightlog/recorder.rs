@@ -307,6 +307,21 @@ impl LogWriter {
         }
     }
 
+    /// One message on channel `channel_id` at vehicle time `time_us` (log and publish time).
+    fn write(&mut self, channel_id: u16, time_us: u64, data: &[u8]) -> Result<(), LogError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let ns = time_us.saturating_mul(1000);
+        let header = MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: ns,
+            publish_time: ns,
+        };
+        self.mcap
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.error(e))
+    }
+
     fn finish(mut self) -> Result<(u64, u64), LogError> {
         self.mcap.finish().map_err(|e| self.error(e))?;
         let bytes = std::fs::metadata(&self.path).map_or(0, |m| m.len());
@@ -317,17 +332,7 @@ impl LogWriter {
 impl Sink for LogWriter {
     fn put(&mut self, topic: Topic, time_us: u64, json: &[u8]) -> Result<(), LogError> {
         let index = Topic::ALL.iter().position(|t| *t == topic).unwrap_or(0);
-        self.sequence = self.sequence.wrapping_add(1);
-        let ns = time_us.saturating_mul(1000);
-        let header = MessageHeader {
-            channel_id: self.channels[index],
-            sequence: self.sequence,
-            log_time: ns,
-            publish_time: ns,
-        };
-        self.mcap
-            .write_to_known_channel(&header, json)
-            .map_err(|e| self.error(e))
+        self.write(self.channels[index], time_us, json)
     }
 
     fn put_wire(
@@ -353,17 +358,7 @@ impl Sink for LogWriter {
                 id
             }
         };
-        self.sequence = self.sequence.wrapping_add(1);
-        let ns = time_us.saturating_mul(1000);
-        let header = MessageHeader {
-            channel_id: id,
-            sequence: self.sequence,
-            log_time: ns,
-            publish_time: ns,
-        };
-        self.mcap
-            .write_to_known_channel(&header, bytes)
-            .map_err(|e| self.error(e))
+        self.write(id, time_us, bytes)
     }
 
     /// Closes the chunk when a vehicle second has passed since the last one closed.
