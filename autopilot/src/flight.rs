@@ -71,6 +71,11 @@ pub fn fly(
     clients: Clients,
 ) -> Result<Flight, FlightError> {
     let mut hub = Hub::default();
+    let board_name = clients
+        .log
+        .as_ref()
+        .and_then(|s| s.metadata.get("board").cloned())
+        .unwrap_or_else(|| "board".into());
     let recorder = clients
         .log
         .map(|settings| Recorder::start(&mut hub, settings, core))
@@ -78,7 +83,7 @@ pub fn fly(
     if let Some(recorder) = &recorder {
         // A board in process has no wire and ignores the taps (their channels stay out of the
         // file).
-        board.tap_wire(recorder.link_taps("/mavlink/hal", recorder.board()));
+        board.tap_wire(recorder.link_taps("/mavlink/hal", &board_name));
     }
     let stations = GroundStations::start(clients.gcs, &mut hub, core.params(), |i, address| {
         let prefix = format!("/mavlink/gcs/{i}");
@@ -89,11 +94,7 @@ pub fn fly(
     let stations = match stations {
         Ok(stations) => stations,
         Err(e) => {
-            // The log of a run that never started is finished all the same: a valid file.
-            drop(hub);
-            if let Some(recorder) = recorder {
-                recorder.finish().ok();
-            }
+            abandon(hub, None, recorder);
             return Err(e.into());
         }
     };
@@ -104,12 +105,7 @@ pub fn fly(
     {
         Ok(live) => live,
         Err(e) => {
-            // As above: the clients already started are finished, the log a valid file.
-            drop(hub);
-            stations.finish();
-            if let Some(recorder) = recorder {
-                recorder.finish().ok();
-            }
+            abandon(hub, Some(stations), recorder);
             return Err(e.into());
         }
     };
@@ -156,4 +152,16 @@ pub fn fly(
         links,
         mission,
     })
+}
+
+/// Ends the clients started so far when a later one cannot start: the run never began, and its
+/// log is finished all the same (a valid file).
+fn abandon(hub: Hub, stations: Option<GroundStations>, recorder: Option<Recorder>) {
+    drop(hub);
+    if let Some(stations) = stations {
+        stations.finish();
+    }
+    if let Some(recorder) = recorder {
+        recorder.finish().ok();
+    }
 }

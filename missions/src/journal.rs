@@ -2,6 +2,7 @@
 //! path, parameter), with its vehicle time, the script's line and its outcome; and the step the
 //! mission is on now, for a progress display.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// One call that changed the vehicle.
@@ -21,6 +22,8 @@ pub struct Step {
 #[derive(Debug, Clone, Default)]
 pub struct Journal {
     inner: Arc<Mutex<Inner>>,
+    /// How many steps: read every control tick without taking the lock.
+    len: Arc<AtomicUsize>,
 }
 
 #[derive(Debug, Default)]
@@ -42,7 +45,7 @@ impl Journal {
 
     /// How many calls so far.
     pub fn len(&self) -> usize {
-        self.lock().steps.len()
+        self.len.load(Ordering::Acquire)
     }
 
     /// Whether no call has been journaled yet.
@@ -64,7 +67,9 @@ impl Journal {
     }
 
     pub(crate) fn record(&self, step: Step) {
-        self.lock().steps.push(step);
+        let mut inner = self.lock();
+        inner.steps.push(step);
+        self.len.store(inner.steps.len(), Ordering::Release);
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {

@@ -102,7 +102,6 @@ pub struct Recorder {
     wire: crossbeam_channel::Sender<link::TappedFrame>,
     wire_channels: WireChannels,
     wire_dropped: Arc<AtomicU64>,
-    board: String,
 }
 
 impl Recorder {
@@ -125,11 +124,6 @@ impl Recorder {
         let worker = Worker::new(writer, core)
             .with_wire(wire_frames, wire_channels.clone())
             .with_wall_times(settings.wall_times);
-        let board = settings
-            .metadata
-            .get("board")
-            .cloned()
-            .unwrap_or_else(|| "board".into());
         let dropped = client.dropped_counter();
         let samples = client;
         let flag = stop.clone();
@@ -155,13 +149,7 @@ impl Recorder {
             wire,
             wire_channels,
             wire_dropped: Arc::new(AtomicU64::new(0)),
-            board,
         })
-    }
-
-    /// The board's name or address (the `board` of the file's metadata).
-    pub fn board(&self) -> &str {
-        &self.board
     }
 
     /// Taps for a copy of one link's traffic, on the channels `{prefix}/in` and `{prefix}/out`
