@@ -92,7 +92,6 @@ pub fn run_robot(options: RobotOptions) -> anyhow::Result<RobotRun> {
     let log = options.log.clone().map(|path| RecorderSettings {
         path,
         lossless: false,
-        wall_times: true,
         metadata: std::collections::BTreeMap::from([
             ("mission".to_string(), options.mission.name()),
             ("board".to_string(), options.address.to_string()),

@@ -290,8 +290,6 @@ pub fn run_sitl_on(
         path: path.clone(),
         // Lockstep at full speed: the run waits for the recorder, the log is complete.
         lossless: options.speed == Speed::Max,
-        // The tick's wall time would make the seeded log at full speed vary from run to run.
-        wall_times: options.speed != Speed::Max,
         metadata: BTreeMap::from([
             ("seed".to_string(), options.seed.to_string()),
             ("mission".to_string(), options.mission.name()),

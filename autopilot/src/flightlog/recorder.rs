@@ -58,11 +58,10 @@ pub const LIBRARY: &str = "ballbot";
 pub struct RecorderSettings {
     /// The file to write.
     pub path: PathBuf,
-    /// Wait for the recorder rather than drop (lockstep SITL at `--speed max`).
+    /// Wait for the recorder rather than drop (lockstep SITL at `--speed max`). Such a log must
+    /// be the same for the same seed, so it also leaves out the wall-clock figures (the tick's
+    /// duration on `/mpc`).
     pub lossless: bool,
-    /// Record wall-clock figures (the tick's duration on `/mpc`): not in a log that must be the
-    /// same for the same seed.
-    pub wall_times: bool,
     /// Written as the file's `run` metadata (seed, mission, plant: no wall-clock time).
     pub metadata: BTreeMap<String, String>,
 }
@@ -123,7 +122,7 @@ impl Recorder {
         let wire_channels = WireChannels::default();
         let worker = Worker::new(writer, core)
             .with_wire(wire_frames, wire_channels.clone())
-            .with_wall_times(settings.wall_times);
+            .with_wall_times(!settings.lossless);
         let dropped = client.dropped_counter();
         let samples = client;
         let flag = stop.clone();
