@@ -19,30 +19,39 @@ fn bench(c: &mut Criterion) {
     let far = vec![1.0; 40];
     let z_rest = [0.0; 5];
     let z_moving = [0.0, 0.03, 0.12, 0.2, 300.0];
-    assert_eq!(mpc.solve(&z_rest, &step, false).1, SolveKind::Unconstrained);
-    assert_eq!(mpc.solve(&z_moving, &far, false).1, SolveKind::ActiveSet);
+    assert_eq!(
+        mpc.solve(&z_rest, &[0.0; 4], &step, false).1,
+        SolveKind::Unconstrained
+    );
+    assert_eq!(
+        mpc.solve(&z_moving, &[0.0; 4], &far, false).1,
+        SolveKind::ActiveSet
+    );
     c.bench_function("mpc_unconstrained", |b| {
-        b.iter(|| black_box(mpc.solve(black_box(&z_rest), &step, false)))
+        b.iter(|| black_box(mpc.solve(black_box(&z_rest), &[0.0; 4], &step, false)))
     });
     // Cold: from the empty active set, every binding bound added. In a run the previous solve's
     // active set is the start, and few bounds enter or leave.
     mpc.set_warm_start(false);
     c.bench_function("mpc_soft_dual_cold", |b| {
-        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &far, false)))
+        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &[0.0; 4], &far, false)))
     });
     // Goldfarb-Idnani, cold: from the slack bounds alone (45 steps here).
     mpc.set_skip_soft_dual(true);
     c.bench_function("mpc_active_set_cold", |b| {
-        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &far, false)))
+        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &[0.0; 4], &far, false)))
     });
     mpc.set_skip_soft_dual(false);
     mpc.set_warm_start(true);
     mpc.set_skip_active_set(true);
-    assert_eq!(mpc.solve(&z_moving, &far, false).1, SolveKind::Clarabel);
+    assert_eq!(
+        mpc.solve(&z_moving, &[0.0; 4], &far, false).1,
+        SolveKind::Clarabel
+    );
     let mut group = c.benchmark_group("mpc");
     group.sample_size(20);
     group.bench_function("clarabel", |b| {
-        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &far, false)))
+        b.iter(|| black_box(mpc.solve(black_box(&z_moving), &[0.0; 4], &far, false)))
     });
     group.finish();
 }

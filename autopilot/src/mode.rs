@@ -204,6 +204,38 @@ pub enum Event {
     RedesignNeeded,
     /// IDENTIFY finished its recording and went back to BALANCE: identify now.
     IdentifyDone,
+    /// A reference faster than the MPC's speed bound allows is followed slowed down, along the
+    /// same path.
+    ReferenceSlowed(Slowed),
+}
+
+/// How a reference faster than the speed bound is followed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slowed {
+    /// The fastest either axis of the reference asked for, m/s.
+    pub asked_mps: f64,
+    /// What a path was slowed to (`MPC_REF_SPEED` times `MPC_SPEED_MAX`), or for one followed
+    /// as given (a step, or `MPC_REF_SPEED = 0`) the bound the MPC holds it to, m/s.
+    pub allowed_mps: f64,
+    /// Every time of the path is this many times longer (1: followed as given).
+    pub factor: f64,
+}
+
+impl Slowed {
+    /// One line for an operator, short enough for one STATUSTEXT (50 characters).
+    pub fn text(&self) -> String {
+        if self.factor > 1.0 {
+            format!(
+                "path slowed {:.2}x: asks {:.3} m/s, bound {:.3}",
+                self.factor, self.asked_mps, self.allowed_mps
+            )
+        } else {
+            format!(
+                "path asks {:.3} m/s: MPC holds it to {:.3}",
+                self.asked_mps, self.allowed_mps
+            )
+        }
+    }
 }
 
 /// The events of one tick, in a fixed-size list (the tick does not allocate). Room for the

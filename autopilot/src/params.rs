@@ -146,7 +146,7 @@ declare_params! {
     MPC_DT = "MPC_DT", "s", [0.01, 1.0], 0.1, "MPC period (a whole number of control ticks).";
     MPC_NC = "MPC_NC", "steps", [1.0, 200.0], 10.0, "Steps of the horizon on which the state bounds hold.";
     MPC_Q_Y = "MPC_Q_Y", "1/m^2", [0.0, 1.0e12], 1.0e7, "MPC weight on the position error (the paper's 1e3 per cm^2).";
-    MPC_R = "MPC_R", "(steps/s)^-2", [1.0e-9, 1.0e9], 0.3, "MPC weight on its input.";
+    MPC_R = "MPC_R", "(steps/s)^-2", [1.0e-9, 1.0e9], 0.01, "MPC weight on its input (the paper's 0.3 weighs the input itself: see MPC_R_REF).";
     MPC_TILT_MAX = "MPC_TILT_MAX", "deg", [0.1, 20.0], 3.0, "MPC bound on |tilt| (softened).";
     MPC_SPEED_MAX = "MPC_SPEED_MAX", "m/s", [0.01, 2.0], 0.15, "MPC bound on |ball speed| (softened).";
     MPC_RATE_MAX = "MPC_RATE_MAX", "deg/s", [1.0, 500.0], 25.0, "MPC bound on |tilt rate| (softened).";
@@ -154,6 +154,15 @@ declare_params! {
     MPC_SOFT = "MPC_SOFT", "1", [1.0, 1.0e12], 1.0e8, "Penalty on violating a softened MPC bound.";
     MPC_AS_ITER = "MPC_AS_ITER", "steps", [1.0, 10000.0], 140.0, "Active-set budget per MPC solve (constraints added or dropped; ~1 ms here) before clarabel takes over.";
     MPC_LPF_HZ = "MPC_LPF_HZ", "Hz", [0.05, 50.0], 1.0, "Butterworth cutoff on the MPC input.";
+    MPC_LPF_PRED = "MPC_LPF_PRED", "bool", [0.0, 1.0], 1.0, "The MPC's predictor models the Butterworth on its input (0: it does not, the paper's).";
+    MPC_EST = "MPC_EST", "enum", [0.0, 2.0], 2.0, "State estimate in TRACK: 0 none, the MPC and LQR act on the measured state (the paper's); 1 the MPC predicts from a Kalman filter's estimate; 2 the LQR acts on it too.";
+    MPC_BACKOFF = "MPC_BACKOFF", "1", [0.0, 0.5], 0.05, "Fraction of each MPC state bound the prediction keeps clear of, for what it does not see (the ball's jitter from sensor noise; 0: the paper's bounds).";
+    EST_TILT_SD = "EST_TILT_SD", "deg", [1.0e-4, 10.0], 0.05, "State estimator: noise of the measured tilt (standard deviation).";
+    EST_RATE_SD = "EST_RATE_SD", "deg/s", [1.0e-4, 100.0], 0.2, "State estimator: noise of the measured tilt rate.";
+    EST_ACC_SD = "EST_ACC_SD", "m/s^2", [1.0e-6, 100.0], 0.05, "State estimator: the ball's acceleration the model does not explain.";
+    EST_ALPHA_SD = "EST_ALPHA_SD", "rad/s^2", [1.0e-6, 1000.0], 0.5, "State estimator: the tilt's angular acceleration the model does not explain.";
+    MPC_REF_SPEED = "MPC_REF_SPEED", "1", [0.0, 1.0], 0.9, "A reference asking either axis for more than this fraction of MPC_SPEED_MAX is slowed along its path to it (0: followed as given, the paper's; the MPC's bounds then hold it back).";
+    MPC_R_REF = "MPC_R_REF", "bool", [0.0, 1.0], 1.0, "MPC_R weighs the MPC input's departure from the one that holds the reference (0: the input itself, the paper's).";
     // Arming and failsafes.
     ARM_TILT_DEG = "ARM_TILT_DEG", "deg", [0.5, 20.0], 5.0, "Arming needs both tilts below this.";
     FS_TILT_DEG = "FS_TILT_DEG", "deg", [1.0, 45.0], 20.0, "Tilt past this: motors off, mode FALLEN (latched until disarm).";
@@ -183,7 +192,7 @@ impl P {
     /// Whether the LQR and MPC designs depend on it (changing it redesigns them).
     pub fn shapes_design(self) -> bool {
         let name = self.spec().name;
-        (name.starts_with("LQR_") || name.starts_with("MPC_")) && self != P::MPC_LPF_HZ
+        name.starts_with("LQR_") || name.starts_with("MPC_")
     }
 
     /// The parameter of a name.

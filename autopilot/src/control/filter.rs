@@ -66,6 +66,17 @@ impl Butterworth2 {
         y
     }
 
+    /// The difference equation's coefficients: `y = b0 x + b1 x_1 + b2 x_2 - a1 y_1 - a2 y_2`
+    /// as `([b0, b1, b2], [a1, a2])`.
+    pub fn coefficients(&self) -> ([f64; 3], [f64; 2]) {
+        (self.b, self.a)
+    }
+
+    /// Its memory `[x_1, x_2, y_1, y_2]` (the last two inputs and outputs).
+    pub fn memory(&self) -> [f64; 4] {
+        [self.x[0], self.x[1], self.y[0], self.y[1]]
+    }
+
     /// Forgets the state.
     pub fn reset(&mut self) {
         self.x = [0.0; 2];

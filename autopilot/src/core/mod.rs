@@ -14,7 +14,7 @@ use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
 use crate::control::{DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper};
 use crate::design::LqrDesign;
 use crate::identify::multisine::{self, Multisine, Phases};
-use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome};
+use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome, Slowed};
 use crate::mpc::DualModeMpc;
 use crate::mpc::reference::Reference;
 pub use crate::mpc::tracking::MpcStep;
@@ -30,6 +30,8 @@ struct Gains {
     u_max: f64,
     arm_tilt: f64,
     fs_tilt: f64,
+    /// In TRACK the LQR acts on the state estimate (`MPC_EST = 2`).
+    lqr_on_estimate: bool,
     nan_ticks: u32,
     gcs_timeout_us: u64,
     gcs_action: u32,
@@ -84,6 +86,7 @@ impl Gains {
             u_max: p.get(P::BAL_U_MAX),
             arm_tilt: p.get(P::ARM_TILT_DEG).to_radians(),
             fs_tilt: p.get(P::FS_TILT_DEG).to_radians(),
+            lqr_on_estimate: p.get(P::MPC_EST) >= 1.5,
             nan_ticks: p.get(P::FS_NAN_TICKS) as u32,
             gcs_timeout_us: (p.get(P::FS_GCS_TO) * 1e6) as u64,
             gcs_action: p.get(P::FS_GCS_ACT).round() as u32,
@@ -174,6 +177,9 @@ pub struct BoardFaults {
 /// Faults of one kind within this many frames of the last are counted but not reported again
 /// (a board that keeps failing must not flood the events).
 const FAULT_QUIET_FRAMES: u32 = 200;
+
+/// The most a reference is slowed to the MPC's speed bound; a faster one is refused.
+const MAX_SLOWING: f64 = 50.0;
 
 /// The result of a tick.
 #[derive(Debug, Clone, Copy)]
@@ -504,6 +510,7 @@ impl Core {
                 if let Some(problem) = reference.problem() {
                     return Err(Outcome::Denied(problem));
                 }
+                let reference = self.within_speed_bound(reference, events)?;
                 self.tracking.set_reference(reference);
             }
             Command::FlyPath(path) => {
@@ -523,9 +530,12 @@ impl Core {
                 .map_err(|_| Outcome::Denied("the path is not one TRACK can follow"))?;
                 if self.mode != Mode::Track {
                     self.can_enter(Mode::Track)?;
+                }
+                let reference = self.within_speed_bound(Reference::Waypoints(relative), events)?;
+                if self.mode != Mode::Track {
                     self.set_mode(Mode::Track, events);
                 }
-                self.tracking.set_reference(Reference::Waypoints(relative));
+                self.tracking.set_reference(reference);
             }
             Command::SetPositionRef(plane, pos) => {
                 if !pos.is_finite() {
@@ -548,6 +558,52 @@ impl Core {
             }
         }
         Ok(())
+    }
+
+    /// `reference`, or the same path slowed so that no axis asks more than `MPC_REF_SPEED` times
+    /// `MPC_SPEED_MAX` (an event says so); refused when that would make it over 50 times slower.
+    /// A step, or any reference with `MPC_REF_SPEED = 0`, is kept as it is; past `MPC_SPEED_MAX`
+    /// the event says that the MPC's bounds hold it back.
+    fn within_speed_bound(
+        &self,
+        reference: Reference,
+        events: &mut Events,
+    ) -> Result<Reference, Outcome> {
+        let bound = self.params.get(P::MPC_SPEED_MAX);
+        let fraction = self.params.get(P::MPC_REF_SPEED);
+        let asked = reference.peak_plane_speed();
+        let step = matches!(reference, Reference::SmoothStep { .. });
+        if fraction <= 0.0 || step {
+            // Followed as given (a step has no path to leave; MPC_REF_SPEED = 0 is the paper's):
+            // the MPC's bounds hold the ball back, and a reference beyond them says so.
+            if asked > bound {
+                events.push(Event::ReferenceSlowed(Slowed {
+                    asked_mps: asked,
+                    allowed_mps: bound,
+                    factor: 1.0,
+                }));
+            }
+            return Ok(reference);
+        }
+        let allowed = fraction * bound;
+        if asked <= allowed {
+            return Ok(reference);
+        }
+        let factor = asked / allowed;
+        if factor > MAX_SLOWING {
+            return Err(Outcome::Denied(
+                "the reference is over 50 times faster than the MPC's speed bound allows",
+            ));
+        }
+        let slowed = reference
+            .slowed(factor)
+            .map_err(|_| Outcome::Denied("the reference cannot be slowed to the speed bound"))?;
+        events.push(Event::ReferenceSlowed(Slowed {
+            asked_mps: asked,
+            allowed_mps: allowed,
+            factor,
+        }));
+        Ok(slowed)
     }
 
     /// The multisine excitation IDENTIFY starts at `start_us` with the current parameters.
@@ -804,7 +860,11 @@ impl Core {
                 };
                 for i in 0..2 {
                     if let Some(design) = &self.lqr[i] {
-                        let s = &states[i];
+                        // In TRACK with MPC_EST = 2 the LQR too acts on the estimated state.
+                        let estimated = (self.mode == Mode::Track && g.lqr_on_estimate)
+                            .then(|| self.tracking.estimate(i))
+                            .flatten();
+                        let s = &estimated.unwrap_or(states[i]);
                         let error = [s[0] - self.position_ref[i], s[1], s[2], s[3]];
                         planar[i] = self.feedback[i].update(&design.k, &error, mpc_input[i]);
                     } else {

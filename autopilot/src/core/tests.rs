@@ -670,9 +670,9 @@ fn a_path_from_lqr_enters_track_and_its_reference_moves_along_it() {
         }
     ));
     assert_eq!(out.telemetry.waypoints_reached, 0);
-    // AND as vehicle time passes the reference moves toward the first waypoint, then reaches
-    // both
-    let half = rig.idle(100);
+    // AND as vehicle time passes the reference moves toward the first waypoint (each leg 1.4 s:
+    // 0.4 s speeding up and slowing down at 0.25 m/s^2), then reaches both
+    let half = rig.idle(140);
     let reference = half.last().expect("ticks").telemetry.reference;
     assert!(
         (reference[0] - 0.05).abs() < 0.002 && reference[1].abs() < 1e-9,
@@ -683,9 +683,9 @@ fn a_path_from_lqr_enters_track_and_its_reference_moves_along_it() {
             .all(|w| { w[1].telemetry.reference[0] >= w[0].telemetry.reference[0] })
     );
     assert_eq!(half.last().expect("ticks").telemetry.waypoints_reached, 0);
-    let first = rig.idle(101);
+    let first = rig.idle(141);
     assert_eq!(first.last().expect("ticks").telemetry.waypoints_reached, 1);
-    let second = rig.idle(200);
+    let second = rig.idle(300);
     let end = second.last().expect("ticks").telemetry;
     assert_eq!(end.waypoints_reached, 2);
     assert!((end.reference[0] - 0.1).abs() < 1e-9 && (end.reference[1] - 0.1).abs() < 1e-9);

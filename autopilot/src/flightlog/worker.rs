@@ -377,6 +377,9 @@ impl<S: Sink> Worker<S> {
             Event::RedesignNeeded => {
                 self.log(t, level::DEBUG, "LQR and MPC redesigned".into())?;
             }
+            Event::ReferenceSlowed(slowed) => {
+                self.log(t, level::WARNING, slowed.text())?;
+            }
         }
         Ok(())
     }

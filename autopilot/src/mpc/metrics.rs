@@ -12,10 +12,10 @@ pub struct TrackSample {
     pub t: f64,
     /// Position (x, y), m.
     pub position: [f64; 2],
-    /// |tilt| of either plane, deg.
+    /// |tilt| of either plane, deg (the plant's own in SITL).
     pub tilt_deg: f64,
-    /// Ball speed (magnitude over both planes), m/s.
-    pub speed: f64,
+    /// Ball speed per plane (x, y), m/s (the plant's own in SITL).
+    pub speed: [f64; 2],
 }
 
 /// The report's `tracking` entry.
@@ -33,8 +33,11 @@ pub struct TrackingReport {
     pub overshoot_percent: Option<f64>,
     /// Largest |tilt| while tracking, deg.
     pub max_abs_tilt_deg: f64,
-    /// Largest ball speed while tracking, m/s.
+    /// Largest ball speed while tracking (magnitude over both planes), m/s.
     pub max_speed_mps: f64,
+    /// Largest ball speed of either plane (what `MPC_SPEED_MAX` bounds), m/s.
+    #[serde(default)]
+    pub max_plane_speed_mps: f64,
     /// RMS of the distance to the reference position (steps, hold) or to the path (closed
     /// paths, over one lap), m.
     pub rms_error_m: f64,
@@ -68,7 +71,14 @@ pub fn measure(reference: &Reference, origin: [f64; 2], samples: &[TrackSample])
         settle_s: None,
         overshoot_percent: None,
         max_abs_tilt_deg: samples.iter().map(|s| s.tilt_deg).fold(0.0, f64::max),
-        max_speed_mps: samples.iter().map(|s| s.speed).fold(0.0, f64::max),
+        max_speed_mps: samples
+            .iter()
+            .map(|s| s.speed[0].hypot(s.speed[1]))
+            .fold(0.0, f64::max),
+        max_plane_speed_mps: samples
+            .iter()
+            .map(|s| s.speed[0].abs().max(s.speed[1].abs()))
+            .fold(0.0, f64::max),
         rms_error_m: 0.0,
         max_error_m: 0.0,
         final_error_m: samples.last().map(|s| match *reference {

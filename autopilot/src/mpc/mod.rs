@@ -19,6 +19,7 @@
 //!    place (`update_q`, `update_b`).
 
 pub mod active_set;
+pub mod estimator;
 pub mod metrics;
 pub mod reference;
 pub mod soft_dual;
@@ -32,9 +33,11 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use serde::Serialize;
 
+use crate::control::Butterworth2;
 use crate::design::LqrDesign;
 use crate::params::{P, Params};
 use active_set::{ActiveSetError, DualActiveSet, Normal};
+use estimator::{EstimatorError, EstimatorNoise, StateEstimator};
 use soft_dual::{Row, SoftDual};
 
 /// The MPC's settings (from the `MPC_*` parameters).
@@ -50,7 +53,8 @@ pub struct MpcSettings {
     pub q_position: f64,
     /// Weight on the MPC input.
     pub r: f64,
-    /// Bounds: |tilt| rad, |pos'| m/s, |tilt'| rad/s.
+    /// Bounds on the prediction: |tilt| rad, |pos'| m/s, |tilt'| rad/s (`MPC_TILT_MAX`,
+    /// `MPC_SPEED_MAX`, `MPC_RATE_MAX` less `MPC_BACKOFF`).
     pub state_bounds: [f64; 3],
     /// |u_mpc|, steps/s.
     pub u_max: f64,
@@ -58,6 +62,16 @@ pub struct MpcSettings {
     pub softness: f64,
     /// Active-set steps per solve before clarabel takes over.
     pub active_set_budget: usize,
+    /// The Butterworth low-pass on the MPC input: cutoff, Hz.
+    pub lowpass_hz: f64,
+    /// The predictor models that low-pass (`MPC_LPF_PRED`; the paper's does not).
+    pub model_lowpass: bool,
+    /// `r` weighs the input's departure from the input that holds the reference, not the input
+    /// itself (`MPC_R_REF`; the paper weighs the input).
+    pub input_reference: bool,
+    /// The noise the state estimator is designed for; `None`: the MPC predicts from the measured
+    /// state (`MPC_EST = 0`, the paper's).
+    pub estimator: Option<EstimatorNoise>,
 }
 
 impl MpcSettings {
@@ -70,14 +84,32 @@ impl MpcSettings {
             ratio: ((p.get(P::MPC_DT) / tick).round() as usize).max(1),
             q_position: p.get(P::MPC_Q_Y),
             r: p.get(P::MPC_R),
+            // Tightened by MPC_BACKOFF: the prediction keeps clear of the bounds by what it
+            // does not see.
             state_bounds: [
                 p.get(P::MPC_TILT_MAX).to_radians(),
                 p.get(P::MPC_SPEED_MAX),
                 p.get(P::MPC_RATE_MAX).to_radians(),
-            ],
+            ]
+            .map(|b| b * (1.0 - p.get(P::MPC_BACKOFF))),
             u_max: p.get(P::MPC_U_MAX),
             softness: p.get(P::MPC_SOFT),
             active_set_budget: p.get(P::MPC_AS_ITER).round() as usize,
+            lowpass_hz: p.get(P::MPC_LPF_HZ),
+            model_lowpass: p.get(P::MPC_LPF_PRED) >= 0.5,
+            input_reference: p.get(P::MPC_R_REF) >= 0.5,
+            estimator: (p.get(P::MPC_EST) >= 0.5).then(|| {
+                // The position is the counts (uniform within one count) plus r times the tilt.
+                let count = 0.0254 / p.get(P::TRK_CPI);
+                let tilt = p.get(P::EST_TILT_SD).to_radians();
+                EstimatorNoise {
+                    position: (count * count / 12.0 + (p.get(P::BALL_RADIUS) * tilt).powi(2))
+                        .sqrt(),
+                    tilt,
+                    tilt_rate: p.get(P::EST_RATE_SD).to_radians(),
+                    acceleration: [p.get(P::EST_ACC_SD), p.get(P::EST_ALPHA_SD)],
+                }
+            }),
         }
     }
 }
@@ -99,6 +131,13 @@ pub enum SolveKind {
 
 /// The longest horizon `MPC_N` allows (the predicted trajectory's room in a tick's sample).
 pub const MAX_HORIZON: usize = 200;
+
+/// The predictor's state: the plant's `[pos - hold, tilt, pos', tilt', u_prev]` and the input
+/// low-pass's memory `[c_1, c_2, y_1, y_2]` (its last two inputs and outputs).
+pub const STATES: usize = 9;
+
+type State = SVector<f64, STATES>;
+type Transition = SMatrix<f64, STATES, STATES>;
 
 /// One exported QP: minimise `U' H U / 2 + f' U + softness sum(s + s^2 / 2)` subject to
 /// `|G U + offset| <= bound + s`, `s >= 0` and `|U| <= u_max`.
@@ -142,8 +181,15 @@ pub struct QpStructure {
 pub struct DualModeMpc {
     settings: MpcSettings,
     /// Lifted closed-loop predictor.
-    a_m: SMatrix<f64, 5, 5>,
-    b_m: SVector<f64, 5>,
+    a_m: Transition,
+    b_m: State,
+    /// The held MPC input that keeps the predictor at unit position in the steady state is
+    /// `1 / hold_gain`.
+    hold_gain: f64,
+    /// The predictor state of the last solve.
+    state: State,
+    /// The state estimate the prediction starts from (`MPC_EST`).
+    estimator: Option<StateEstimator>,
     /// Predicted position: `Gamma_p z0 + Theta_p U`.
     gamma: [DMatrix<f64>; 4],
     theta: [DMatrix<f64>; 4],
@@ -161,6 +207,8 @@ pub struct DualModeMpc {
     // Buffers, reused every solve.
     f: DVector<f64>,
     u: DVector<f64>,
+    /// The inputs that would hold each step's reference (`MPC_R_REF`).
+    feedforward: DVector<f64>,
     /// `Gamma z0` of the bounded steps, per bound (tilt, pos', tilt') and step.
     offsets: Vec<f64>,
     q_buf: Vec<f64>,
@@ -194,6 +242,9 @@ pub enum MpcError {
     /// The active-set solver could not be set up.
     #[error("the MPC's active-set solver: {0}")]
     ActiveSet(#[from] ActiveSetError),
+    /// The state estimator could not be designed.
+    #[error("the MPC's state estimator: {0}")]
+    Estimator(#[from] EstimatorError),
 }
 
 impl DualModeMpc {
@@ -202,27 +253,35 @@ impl DualModeMpc {
     /// # Errors
     /// [`MpcError`] when the QP cannot be set up.
     pub fn new(design: &LqrDesign, settings: MpcSettings, ts: f64) -> Result<Self, MpcError> {
-        let d = design.model.discretize(ts).with_input_delay();
-        let k = SVector::<f64, 5>::from_column_slice(&design.k);
-        let phi = d.a - d.b * k.transpose();
-        let mut a_m = SMatrix::<f64, 5, 5>::identity();
-        let mut b_m = SVector::<f64, 5>::zeros();
+        let (a_tick, b_tick) = Self::tick_predictor(design, &settings, ts);
+        let estimator = match &settings.estimator {
+            Some(noise) => Some(StateEstimator::new(&design.model, ts, noise)?),
+            None => None,
+        };
+        let mut a_m = Transition::identity();
+        let mut b_m = State::zeros();
         for _ in 0..settings.ratio {
-            b_m += a_m * d.b;
-            a_m = phi * a_m;
+            b_m += a_m * b_tick;
+            a_m = a_tick * a_m;
         }
+        // Steady state under a held input c: z = (I - A_M)^-1 B_M c (the closed loop is stable).
+        let hold_gain = (Transition::identity() - a_m)
+            .try_inverse()
+            .map(|m| (m * b_m)[0])
+            .filter(|g| g.is_finite() && g.abs() > 1e-12)
+            .ok_or(MpcError::Hessian)?;
         let n = settings.horizon;
         // Z_k = A^k z0 + sum_{j<k} A^(k-1-j) B U_j, k = 1..N; rows per state.
         let mut powers = Vec::with_capacity(n + 1);
-        powers.push(SMatrix::<f64, 5, 5>::identity());
+        powers.push(Transition::identity());
         for i in 0..n {
             powers.push(a_m * powers[i]);
         }
-        let mut gamma: [DMatrix<f64>; 4] = std::array::from_fn(|_| DMatrix::zeros(n, 5));
+        let mut gamma: [DMatrix<f64>; 4] = std::array::from_fn(|_| DMatrix::zeros(n, STATES));
         let mut theta: [DMatrix<f64>; 4] = std::array::from_fn(|_| DMatrix::zeros(n, n));
         for step in 1..=n {
             for s in 0..4 {
-                for c in 0..5 {
+                for c in 0..STATES {
                     gamma[s][(step - 1, c)] = powers[step][(s, c)];
                 }
                 for j in 0..step {
@@ -242,6 +301,9 @@ impl DualModeMpc {
             settings,
             a_m,
             b_m,
+            hold_gain,
+            state: State::zeros(),
+            estimator,
             gamma,
             theta,
             hessian,
@@ -253,8 +315,9 @@ impl DualModeMpc {
             skip_soft_dual: false,
             f: DVector::zeros(n),
             u: DVector::zeros(n),
+            feedforward: DVector::zeros(n),
             offsets: vec![0.0; 3 * settings.bounded],
-            q_buf: vec![0.0; 6 * n + 3 * settings.bounded],
+            q_buf: vec![0.0; (1 + STATES) * n + 3 * settings.bounded],
             b_buf: Self::initial_b(&settings),
             error: DVector::zeros(n),
             as_linear: vec![0.0; as_vars],
@@ -264,6 +327,39 @@ impl DualModeMpc {
             sd_hi: vec![0.0; sd_rows],
             sd_x: vec![0.0; n],
         })
+    }
+
+    /// One control tick of the predictor: the model with its input delay under `u = -K z + y`,
+    /// `y` the MPC input `c` through the Butterworth low-pass when the predictor models it
+    /// (`y = b0 c + b1 c_1 + b2 c_2 - a1 y_1 - a2 y_2`), else `c` itself (the paper's).
+    fn tick_predictor(design: &LqrDesign, s: &MpcSettings, ts: f64) -> (Transition, State) {
+        let d = design.model.discretize(ts).with_input_delay();
+        let k = SVector::<f64, 5>::from_column_slice(&design.k);
+        let phi = d.a - d.b * k.transpose();
+        let (fb, fa) = if s.model_lowpass {
+            Butterworth2::new(s.lowpass_hz, 1.0 / ts).coefficients()
+        } else {
+            ([1.0, 0.0, 0.0], [0.0, 0.0])
+        };
+        // y = fb[0] c + memory . out.
+        let out = [fb[1], fb[2], -fa[0], -fa[1]];
+        let mut a = Transition::zeros();
+        let mut b = State::zeros();
+        a.fixed_view_mut::<5, 5>(0, 0).copy_from(&phi);
+        for (j, &w) in out.iter().enumerate() {
+            for r in 0..5 {
+                a[(r, 5 + j)] = d.b[r] * w;
+            }
+            a[(7, 5 + j)] = w;
+        }
+        for r in 0..5 {
+            b[r] = d.b[r] * fb[0];
+        }
+        b[5] = 1.0; // c_1 <- c
+        a[(6, 5)] = 1.0; // c_2 <- c_1
+        b[7] = fb[0]; // y_1 <- y
+        a[(8, 7)] = 1.0; // y_2 <- y_1
+        (a, b)
     }
 
     /// The softened condensed QP for the active-set method, in scaled slacks
@@ -411,29 +507,31 @@ impl DualModeMpc {
     }
 
     /// The constrained QP in its sparse form (states as variables, so the KKT system is banded):
-    /// variables `[U (N), z_1..z_N (5N), s (3N)]`; equalities `z_1 - B u_0 = A z0`,
+    /// variables `[U (N), z_1..z_N (STATES N), s (3N)]`; equalities `z_1 - B u_0 = A z0`,
     /// `z_(k+1) - A z_k - B u_k = 0`; inequalities `+-z_k[b] - s <= bound`, `-s <= 0`,
     /// `|u| <= u_max`. Its optimum is the condensed QP's.
     fn build_solver(
-        a_m: &SMatrix<f64, 5, 5>,
-        b_m: &SVector<f64, 5>,
+        a_m: &Transition,
+        b_m: &State,
         s: &MpcSettings,
     ) -> Result<DefaultSolver<f64>, MpcError> {
         let n = s.horizon;
         let nc = s.bounded;
-        let (u0, z0, s0) = (0, n, 6 * n);
-        let vars = 6 * n + 3 * nc;
+        let (u0, z0, s0) = (0, n, (1 + STATES) * n);
+        let vars = (1 + STATES) * n + 3 * nc;
         let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
         let mut diag = |i: usize, v: f64| {
             pi.push(i);
             pj.push(i);
             pv.push(v);
         };
-        // The objective divided by the position weight: the same optimum, better scaled.
+        // The objective divided by the position weight and the inputs by their bound (the
+        // variables are `U / u_max`): the same optimum, better scaled.
         let w = 1.0 / s.q_position;
+        let us = s.u_max;
         for k in 0..n {
-            diag(u0 + k, s.r * w);
-            diag(z0 + 5 * k, 1.0);
+            diag(u0 + k, s.r * w * us * us);
+            diag(z0 + STATES * k, 1.0);
         }
         for j in s0..vars {
             diag(j, s.softness * w);
@@ -447,24 +545,26 @@ impl DualModeMpc {
                 av.push(v);
             }
         };
-        // Dynamics, 5N equality rows.
+        // Dynamics, STATES N equality rows, on the states scaled by `clarabel_scale` (the
+        // inputs held in them by u_max too).
+        let d = clarabel_scale(s);
         for k in 0..n {
-            for r in 0..5 {
-                let row = 5 * k + r;
-                put(row, z0 + 5 * k + r, 1.0);
-                put(row, u0 + k, -b_m[r]);
+            for r in 0..STATES {
+                let row = STATES * k + r;
+                put(row, z0 + STATES * k + r, 1.0);
+                put(row, u0 + k, -b_m[r] * us / d[r]);
                 if k > 0 {
-                    for c in 0..5 {
-                        put(row, z0 + 5 * (k - 1) + c, -a_m[(r, c)]);
+                    for c in 0..STATES {
+                        put(row, z0 + STATES * (k - 1) + c, -a_m[(r, c)] * d[c] / d[r]);
                     }
                 }
             }
         }
-        let mut row = 5 * n;
+        let mut row = STATES * n;
         for b in 0..3 {
             for k in 0..nc {
                 for sign in [1.0, -1.0] {
-                    put(row, z0 + 5 * k + b + 1, sign);
+                    put(row, z0 + STATES * k + b + 1, sign);
                     put(row, s0 + b * nc + k, -1.0);
                     row += 1;
                 }
@@ -484,8 +584,8 @@ impl DualModeMpc {
         let q = vec![0.0; vars];
         let b = Self::initial_b(s);
         let cones = [
-            SupportedConeT::ZeroConeT(5 * n),
-            SupportedConeT::NonnegativeConeT(row - 5 * n),
+            SupportedConeT::ZeroConeT(STATES * n),
+            SupportedConeT::NonnegativeConeT(row - STATES * n),
         ];
         let settings = DefaultSettings {
             verbose: std::env::var_os("BALLBOT_CLARABEL_VERBOSE").is_some(),
@@ -507,14 +607,16 @@ impl DualModeMpc {
     /// state bounds, slack rows 0, input rows `u_max`.
     fn initial_b(s: &MpcSettings) -> Vec<f64> {
         let (n, nc) = (s.horizon, s.bounded);
-        let mut b = vec![0.0; 5 * n + 9 * nc + 2 * n];
+        let dynamics = STATES * n;
+        let mut b = vec![0.0; dynamics + 9 * nc + 2 * n];
         for bound in 0..3 {
-            for v in &mut b[5 * n + 2 * nc * bound..5 * n + 2 * nc * (bound + 1)] {
+            for v in &mut b[dynamics + 2 * nc * bound..dynamics + 2 * nc * (bound + 1)] {
                 *v = s.state_bounds[bound];
             }
         }
-        for v in &mut b[5 * n + 9 * nc..] {
-            *v = s.u_max;
+        // |U / u_max| <= 1.
+        for v in &mut b[dynamics + 9 * nc..] {
+            *v = 1.0;
         }
         b
     }
@@ -524,25 +626,59 @@ impl DualModeMpc {
         &self.settings
     }
 
-    /// One solve: the first MPC input for state `z0 = [pos, tilt, pos', tilt', u_prev]` and the
+    /// One control tick's measured state `[pos, tilt, pos', tilt']` and the command sent last
+    /// tick: the state the prediction starts from (the estimate, or with `MPC_EST = 0` the
+    /// measured state itself).
+    pub fn observe(&mut self, measured: &[f64; 4], previous: f64) -> [f64; 4] {
+        match &mut self.estimator {
+            Some(e) => e.update(measured, previous),
+            None => *measured,
+        }
+    }
+
+    /// The last state estimate (`None` with `MPC_EST = 0`).
+    pub fn estimate(&self) -> Option<[f64; 4]> {
+        self.estimator.as_ref().map(StateEstimator::estimate)
+    }
+
+    /// Starts the state estimate afresh (entering TRACK).
+    pub fn reset_estimate(&mut self) {
+        if let Some(e) = &mut self.estimator {
+            e.reset();
+        }
+    }
+
+    /// One solve: the first MPC input for the plant's state `z0 = [pos, tilt, pos', tilt',
+    /// u_prev]`, the input low-pass's memory `lowpass` ([`Butterworth2::memory`]) and the
     /// position reference over the horizon (`reference[k]` for step `k + 1`). With `force_fail`
     /// the solve is treated as failed (tests).
     pub fn solve(
         &mut self,
         z0: &[f64; 5],
+        lowpass: &[f64; 4],
         reference: &[f64],
         force_fail: bool,
     ) -> (f64, SolveKind) {
         let s = self.settings;
         let n = s.horizon;
-        let z = SVector::<f64, 5>::from_column_slice(z0);
-        // f = q Theta_p' (Gamma_p z0 - r).
+        let mut z = State::zeros();
+        z.fixed_rows_mut::<5>(0).copy_from_slice(z0);
+        z.fixed_rows_mut::<4>(5).copy_from_slice(lowpass);
+        self.state = z;
+        // f = q Theta_p' (Gamma_p z0 - r) - r_u c_ff: the input that holds step k's reference
+        // is c_ff[k] = reference[k] / hold_gain (MPC_R_REF; else c_ff = 0, the paper's).
         self.gamma[0].mul_to(&z, &mut self.error);
         for k in 0..n {
             self.error[k] -= reference[k];
         }
         self.theta[0].tr_mul_to(&self.error, &mut self.f);
         self.f *= s.q_position;
+        if s.input_reference {
+            for k in 0..n {
+                self.feedforward[k] = reference[k] / self.hold_gain;
+            }
+            self.f.axpy(-s.r, &self.feedforward, 1.0);
+        }
         if force_fail || !self.f.iter().all(|v| v.is_finite()) {
             return (0.0, SolveKind::Failed);
         }
@@ -579,20 +715,21 @@ impl DualModeMpc {
         let n = self.settings.horizon;
         match kind {
             SolveKind::Unconstrained => Some(self.u.as_slice()),
-            SolveKind::ActiveSet | SolveKind::GoldfarbIdnani => Some(&self.as_x[..n]),
-            SolveKind::Clarabel => self.solver.solution.x.get(..n),
+            SolveKind::ActiveSet | SolveKind::GoldfarbIdnani | SolveKind::Clarabel => {
+                Some(&self.as_x[..n])
+            }
             SolveKind::Failed => None,
         }
     }
 
-    /// The positions the last solve (of kind `kind`, from `z0`) predicts over the horizon,
+    /// The positions the last solve (of kind `kind`) predicts over the horizon,
     /// relative to the position the LQR holds: `out[k]` for step `k + 1`, the predictor
     /// stepped forward (`z <- A_m z + B_m u_k`, O(25 N), the same as `Gamma_p z0 + Theta_p U`);
     /// the entries past the horizon are left alone. Allocation-free.
-    pub fn predicted_positions(&self, z0: &[f64; 5], kind: SolveKind, out: &mut [f32]) {
+    pub fn predicted_positions(&self, kind: SolveKind, out: &mut [f32]) {
         let n = self.settings.horizon.min(out.len());
         let inputs = self.last_inputs(kind);
-        let mut z = SVector::<f64, 5>::from_column_slice(z0);
+        let mut z = self.state;
         for (k, slot) in out[..n].iter_mut().enumerate() {
             let u = inputs.and_then(|u| u.get(k)).copied().unwrap_or(0.0);
             z = self.a_m * z + self.b_m * u;
@@ -602,17 +739,25 @@ impl DualModeMpc {
 
     /// clarabel on the softened QP in its sparse form: q on the positions and the slacks, b on
     /// the first dynamics rows. The first input.
-    fn solve_clarabel(&mut self, z: &SVector<f64, 5>, reference: &[f64]) -> Option<f64> {
+    fn solve_clarabel(&mut self, z: &State, reference: &[f64]) -> Option<f64> {
         let s = self.settings;
         let n = s.horizon;
         for k in 0..n {
-            self.q_buf[n + 5 * k] = -reference[k];
+            self.q_buf[k] = if s.input_reference {
+                -s.r * self.feedforward[k] * s.u_max / s.q_position
+            } else {
+                0.0
+            };
+            self.q_buf[n + STATES * k] = -reference[k];
         }
-        for v in &mut self.q_buf[6 * n..] {
+        for v in &mut self.q_buf[(1 + STATES) * n..] {
             *v = s.softness / s.q_position;
         }
         let first = self.a_m * z;
-        self.b_buf[..5].copy_from_slice(first.as_slice());
+        let d = clarabel_scale(&s);
+        for r in 0..STATES {
+            self.b_buf[r] = first[r] / d[r];
+        }
         let updated =
             self.solver.update_q(&self.q_buf).is_ok() && self.solver.update_b(&self.b_buf).is_ok();
         if !updated {
@@ -621,7 +766,10 @@ impl DualModeMpc {
         self.solver.solve();
         match self.solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                let u0 = self.solver.solution.x[0];
+                for (x, scaled) in self.as_x[..n].iter_mut().zip(&self.solver.solution.x) {
+                    *x = scaled * s.u_max;
+                }
+                let u0 = self.as_x[0];
                 u0.is_finite().then(|| u0.clamp(-s.u_max, s.u_max))
             }
             _ => None,
@@ -661,18 +809,10 @@ impl DualModeMpc {
         })
     }
 
-    /// The QP of the last call's inputs, for export (allocates; not for the control tick).
-    pub fn export(
-        &self,
-        plane: &str,
-        t: f64,
-        z0: &[f64; 5],
-        u0: f64,
-        kind: SolveKind,
-    ) -> ExportedQp {
-        let z = SVector::<f64, 5>::from_column_slice(z0);
+    /// The QP of the last solve, for export (allocates; not for the control tick).
+    pub fn export(&self, plane: &str, t: f64, u0: f64, kind: SolveKind) -> ExportedQp {
         let mut offset = vec![0.0; 3 * self.settings.bounded];
-        bound_offsets(&self.gamma, &z, self.settings.bounded, &mut offset);
+        bound_offsets(&self.gamma, &self.state, self.settings.bounded, &mut offset);
         ExportedQp {
             plane: plane.to_string(),
             t,
@@ -708,15 +848,23 @@ impl DualModeMpc {
         }
     }
 
-    /// The lifted predictor `(A_M, B_M)`.
-    pub fn predictor(&self) -> (&SMatrix<f64, 5, 5>, &SVector<f64, 5>) {
+    /// The lifted predictor `(A_M, B_M)` on the [`STATES`] predictor states.
+    pub fn predictor(&self) -> (&Transition, &State) {
         (&self.a_m, &self.b_m)
     }
 }
 
+/// The scale of each predictor state in clarabel's sparse form: the plant's states as they are,
+/// the inputs it holds (`u_prev` and the low-pass's memory, up to `u_max` steps/s) by `u_max`.
+fn clarabel_scale(s: &MpcSettings) -> [f64; STATES] {
+    let mut d = [s.u_max; STATES];
+    d[..4].fill(1.0);
+    d
+}
+
 /// `Gamma z0` of the first `nc` steps for each bounded state (tilt, pos', tilt'), into `out`
 /// (bound-major, 3 `nc` values).
-fn bound_offsets(gamma: &[DMatrix<f64>; 4], z: &SVector<f64, 5>, nc: usize, out: &mut [f64]) {
+fn bound_offsets(gamma: &[DMatrix<f64>; 4], z: &State, nc: usize, out: &mut [f64]) {
     for b in 0..3 {
         for (k, o) in out[b * nc..(b + 1) * nc].iter_mut().enumerate() {
             *o = gamma[b + 1].row(k).tr_dot(z);
@@ -748,18 +896,17 @@ mod tests {
         paths[2].set_skip_active_set(true);
         let mut kinds = Vec::new();
         for m in &mut paths {
-            for (z0, target) in [([0.0; 5], 0.05), ([0.0, 0.03, 0.12, 0.1, 0.0], 2.0)] {
+            for (z0, target) in [([0.0; 5], 0.01), ([0.0, 0.03, 0.12, 0.1, 0.0], 2.0)] {
                 let reference = vec![target; m.settings().horizon];
-                let (_, kind) = m.solve(&z0, &reference, false);
+                let (_, kind) = m.solve(&z0, &[0.0; 4], &reference, false);
                 kinds.push(kind);
                 // WHEN its predicted positions are stepped forward
                 let mut out = [0.0f32; MAX_HORIZON];
-                m.predicted_positions(&z0, kind, &mut out);
+                m.predicted_positions(kind, &mut out);
                 // THEN they are Gamma_p z0 + Theta_p U of its input sequence
                 let n = m.settings().horizon;
                 let u = DVector::from_column_slice(&m.last_inputs(kind).unwrap()[..n]);
-                let z = SVector::<f64, 5>::from_column_slice(&z0);
-                let condensed = &m.gamma[0] * z + &m.theta[0] * u;
+                let condensed = &m.gamma[0] * m.state + &m.theta[0] * u;
                 for k in 0..n {
                     assert!(
                         (f64::from(out[k]) - condensed[k]).abs() < 1e-5,
@@ -804,7 +951,7 @@ mod tests {
                         200.0 * (j as f64 - 2.0),
                     ];
                     let reference = vec![target; 40];
-                    let (u_fast, kind) = fast.solve(&z0, &reference, false);
+                    let (u_fast, kind) = fast.solve(&z0, &[0.0; 4], &reference, false);
                     if kind == SolveKind::Unconstrained {
                         continue;
                     }
@@ -814,13 +961,13 @@ mod tests {
                     } else {
                         assert_eq!(kind, SolveKind::ActiveSet, "{z0:?} -> {target}");
                     }
-                    let (u_gi, kind) = gi.solve(&z0, &reference, false);
+                    let (u_gi, kind) = gi.solve(&z0, &[0.0; 4], &reference, false);
                     assert_eq!(kind, SolveKind::GoldfarbIdnani);
                     assert!(
                         (u_fast - u_gi).abs() < 1e-7 * u_max,
                         "{z0:?} -> {target}: least-distance dual {u_fast}, Goldfarb-Idnani {u_gi}"
                     );
-                    let (u_slow, kind) = slow.solve(&z0, &reference, false);
+                    let (u_slow, kind) = slow.solve(&z0, &[0.0; 4], &reference, false);
                     assert_eq!(kind, SolveKind::Clarabel);
                     assert!(
                         (u_fast - u_slow).abs() < 1e-3 * u_max,
@@ -828,8 +975,8 @@ mod tests {
                     );
                     // Ours is the exact optimum: never worse than clarabel's (which stops at a
                     // relative gap of 1e-6).
-                    let ours = objective(&fast, &z0, &fast.as_x[..40]);
-                    let theirs = objective(&slow, &z0, &slow.solver.solution.x[..40]);
+                    let ours = objective(&fast, &fast.as_x[..40]);
+                    let theirs = objective(&slow, &slow.as_x[..40]);
                     assert!(
                         ours <= theirs + 1e-9 * theirs.abs(),
                         "{z0:?} -> {target}: objective {ours} vs clarabel's {theirs}"
@@ -846,9 +993,9 @@ mod tests {
     }
 
     /// The softened QP's objective at `u`, every slack at its least.
-    fn objective(m: &DualModeMpc, z0: &[f64; 5], u: &[f64]) -> f64 {
+    fn objective(m: &DualModeMpc, u: &[f64]) -> f64 {
         let s = m.settings;
-        let z = SVector::<f64, 5>::from_column_slice(z0);
+        let z = m.state;
         let u = DVector::from_column_slice(u);
         let mut j = 0.5 * u.dot(&(&m.hessian * &u)) + m.f.dot(&u);
         for b in 0..3 {

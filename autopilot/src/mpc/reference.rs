@@ -165,6 +165,90 @@ impl Reference {
         }
     }
 
+    /// The fastest either axis of the reference moves, m/s (the MPC bounds each plane's ball
+    /// speed): exact for each kind, so it costs nothing in the control tick.
+    pub fn peak_plane_speed(&self) -> f64 {
+        match *self {
+            Reference::Hold { .. } => 0.0,
+            // d/dt of d (1 - cos(pi s)) / 2 peaks at pi d / (2 T).
+            Reference::SmoothStep {
+                distance, duration, ..
+            } => PI * distance.abs() / (2.0 * duration),
+            Reference::Waypoints(ref path) => path
+                .legs()
+                .map(|(a, b)| {
+                    let (dx, dy) = ((b[0] - a[0]).abs(), (b[1] - a[1]).abs());
+                    let len = dx.hypot(dy);
+                    if len > 0.0 {
+                        path.leg_peak_speed(len) * dx.max(dy) / len
+                    } else {
+                        0.0
+                    }
+                })
+                .fold(0.0, f64::max),
+            // x = R (1 - cos), y = -R sin: each axis peaks at 2 pi R / T.
+            Reference::Circle { radius, period, .. } => 2.0 * PI * radius / period,
+            // x = S sin(w t), y = S/2 sin(2 w t): both peak at S w.
+            Reference::FigureEight { size, period, .. } => 2.0 * PI * size / period,
+        }
+    }
+
+    /// The same path `factor` times slower (`factor >= 1`), from the same start: the same
+    /// geometry, every speed divided by `factor` (a waypoint path's dwells kept).
+    ///
+    /// # Errors
+    /// A waypoint path slowed below what a path may be built with.
+    pub fn slowed(&self, factor: f64) -> Result<Reference, super::waypoints::PathError> {
+        Ok(match *self {
+            Reference::Hold { .. } => *self,
+            Reference::SmoothStep {
+                axis,
+                from,
+                distance,
+                start,
+                duration,
+            } => Reference::SmoothStep {
+                axis,
+                from,
+                distance,
+                start,
+                duration: duration * factor,
+            },
+            Reference::Waypoints(ref path) => Reference::Waypoints(
+                WaypointPath::new(
+                    path.from(),
+                    path.points(),
+                    path.speed() / factor,
+                    path.dwell(),
+                    path.start(),
+                )?
+                .with_acceleration(path.acceleration() / (factor * factor)),
+            ),
+            Reference::Circle {
+                from,
+                radius,
+                period,
+                start,
+            } => Reference::Circle {
+                from,
+                radius,
+                period: period * factor,
+                start,
+            },
+            Reference::FigureEight {
+                from,
+                size,
+                period,
+                start,
+            } => Reference::FigureEight {
+                from,
+                size,
+                period: period * factor,
+                start,
+            },
+        })
+    }
+
     /// When the path starts moving, s (hold: 0).
     pub fn start(&self) -> f64 {
         match *self {
@@ -207,6 +291,63 @@ mod tests {
         assert_eq!(r.at(0.0), [0.1, 0.0]);
         assert!((r.at(2.5)[1] - 0.1).abs() < 1e-12);
         assert_eq!(r.at(10.0), [0.1, 0.2]);
+    }
+
+    #[test]
+    fn the_peak_speed_is_the_fastest_axis_and_slowing_keeps_the_path() {
+        let square = WaypointPath::square([0.0; 2], 1.0, 0.3, 0.0, 1.0).unwrap();
+        let legs = WaypointPath::new([0.0; 2], &[[0.3, 0.4]], 0.5, 0.0, 1.0).unwrap();
+        let cases = [
+            Reference::SmoothStep {
+                axis: Plane::Y,
+                from: [0.0; 2],
+                distance: 1.0,
+                start: 1.0,
+                duration: 1.0,
+            },
+            Reference::Waypoints(square),
+            Reference::Waypoints(legs),
+            Reference::Circle {
+                from: [0.0; 2],
+                radius: 0.5,
+                period: 10.0,
+                start: 1.0,
+            },
+            Reference::FigureEight {
+                from: [0.0; 2],
+                size: 1.0,
+                period: 40.0,
+                start: 1.0,
+            },
+        ];
+        for r in cases {
+            // The exact peak is the largest finite difference over the path.
+            let measured = |r: &Reference| {
+                let dt = 1e-4;
+                let steps = ((r.end() - r.start()) / dt) as usize;
+                (0..steps)
+                    .map(|k| {
+                        let t = r.start() + k as f64 * dt;
+                        let (a, b) = (r.at(t), r.at(t + dt));
+                        ((b[0] - a[0]).abs().max((b[1] - a[1]).abs())) / dt
+                    })
+                    .fold(0.0, f64::max)
+            };
+            let peak = r.peak_plane_speed();
+            assert!((measured(&r) - peak).abs() < 1e-3 * peak, "{r:?}: {peak}");
+            let slow = r.slowed(2.5).unwrap();
+            assert!((slow.peak_plane_speed() - peak / 2.5).abs() < 1e-9 * peak);
+            assert!(
+                (measured(&slow) - peak / 2.5).abs() < 1e-3 * peak,
+                "{slow:?}"
+            );
+            assert_eq!(slow.start(), r.start());
+            let (a, b) = (r.at(r.end() + 100.0), slow.at(slow.end() + 100.0));
+            assert!(
+                (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+                "{r:?}"
+            );
+        }
     }
 
     #[test]

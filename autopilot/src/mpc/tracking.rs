@@ -94,6 +94,11 @@ impl Tracker {
         self.mpc[i].as_deref()
     }
 
+    /// The state estimate of plane `i` this tick (`MPC_EST`).
+    pub fn estimate(&self, i: usize) -> Option<[f64; 4]> {
+        self.mpc[i].as_deref().and_then(DualModeMpc::estimate)
+    }
+
     /// The last solve of plane `i`.
     pub fn last(&self, i: usize) -> Option<MpcStep> {
         self.last[i]
@@ -132,6 +137,9 @@ impl Tracker {
         self.filtered = [0.0; 2];
         self.filters = [Butterworth2::new(cutoff_hz, rate_hz); 2];
         self.tick = 0;
+        for mpc in self.mpc.iter_mut().flatten() {
+            mpc.reset_estimate();
+        }
     }
 
     /// Whether every active plane has its MPC.
@@ -172,6 +180,7 @@ impl Tracker {
                 continue;
             }
             let settings = *mpc.settings();
+            let s = mpc.observe(&states[i], loops[i].previous);
             if self.tick.is_multiple_of(settings.ratio as u64) {
                 let dt = settings.ratio as f64 * period;
                 let refs = &mut self.horizon_refs[i];
@@ -179,12 +188,12 @@ impl Tracker {
                     let p = self.reference.at(t_now + (k + 1) as f64 * dt);
                     *r = self.origin[i] + p[i] - loops[i].hold;
                 }
-                let s = &states[i];
                 let z0 = [s[0] - loops[i].hold, s[1], s[2], s[3], loops[i].previous];
-                let (u0, kind) = mpc.solve(&z0, refs, self.force_failure);
+                let lowpass = self.filters[i].memory();
+                let (u0, kind) = mpc.solve(&z0, &lowpass, refs, self.force_failure);
                 self.raw[i] = u0;
                 let mut predicted = [0.0f32; MAX_HORIZON];
-                mpc.predicted_positions(&z0, kind, &mut predicted);
+                mpc.predicted_positions(kind, &mut predicted);
                 let horizon = settings.horizon.min(MAX_HORIZON);
                 for p in &mut predicted[..horizon] {
                     *p += loops[i].hold as f32;
@@ -224,7 +233,10 @@ pub fn relative_path(
         *dst = [p[0] - origin[0], p[1] - origin[1]];
     }
     let from = [here[0] - origin[0], here[1] - origin[1]];
-    WaypointPath::new(from, &points[..n], path.speed(), path.dwell(), start)
+    Ok(
+        WaypointPath::new(from, &points[..n], path.speed(), path.dwell(), start)?
+            .with_acceleration(path.acceleration()),
+    )
 }
 
 #[cfg(test)]

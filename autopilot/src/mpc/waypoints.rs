@@ -1,9 +1,16 @@
 //! A waypoint path: straight legs from a start point through up to [`MAX_WAYPOINTS`] waypoints
 //! at a speed limit, dwelling at each waypoint, then holding at the last (as a PX4 or ArduPilot
-//! mission does). Fixed capacity, so a path is `Copy` and the control tick never allocates.
+//! mission does). Each leg starts and ends at rest, speeding up and slowing down at
+//! [`LEG_ACCELERATION`]: a corner taken at speed would need an unbounded acceleration, which the
+//! ball cannot follow without cutting the corner. Fixed capacity, so a path is `Copy` and the
+//! control tick never allocates.
 
 /// Waypoints a path can hold.
 pub const MAX_WAYPOINTS: usize = 32;
+
+/// How fast a leg speeds up and slows down, m/s^2: about 1.5 deg of lean, half the MPC's
+/// default tilt bound.
+pub const LEG_ACCELERATION: f64 = 0.25;
 
 /// Why a path was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -39,6 +46,7 @@ pub struct WaypointPath {
     points: [[f64; 2]; MAX_WAYPOINTS],
     len: usize,
     speed: f64,
+    acceleration: f64,
     dwell: f64,
     start: f64,
 }
@@ -85,9 +93,55 @@ impl WaypointPath {
             points: stored,
             len: points.len(),
             speed,
+            acceleration: LEG_ACCELERATION,
             dwell,
             start,
         })
+    }
+
+    /// The same path with its legs speeding up and slowing down at `acceleration` m/s^2
+    /// (positive; a path slowed `f` times keeps its shape in time with `acceleration / f^2`).
+    pub fn with_acceleration(mut self, acceleration: f64) -> Self {
+        if acceleration > 0.0 && acceleration.is_finite() {
+            self.acceleration = acceleration;
+        }
+        self
+    }
+
+    /// How fast the legs speed up and slow down, m/s^2.
+    pub fn acceleration(&self) -> f64 {
+        self.acceleration
+    }
+
+    /// How long a leg of `length` m takes, s: at rest at both ends, at most `speed`.
+    fn leg_time(&self, length: f64) -> f64 {
+        let (v, a) = (self.speed, self.acceleration);
+        if length >= v * v / a {
+            length / v + v / a
+        } else {
+            2.0 * (length / a).sqrt()
+        }
+    }
+
+    /// The distance along a leg of `length` m at `tau` s after leaving its start.
+    fn leg_distance(&self, length: f64, tau: f64) -> f64 {
+        let (v, a) = (self.speed, self.acceleration);
+        let total = self.leg_time(length);
+        let tau = tau.clamp(0.0, total);
+        // Speeding up for `ramp` s (to v, or to the peak of a short leg), then slowing down.
+        let ramp = (v / a).min(total / 2.0);
+        if tau <= ramp {
+            0.5 * a * tau * tau
+        } else if tau >= total - ramp {
+            length - 0.5 * a * (total - tau).powi(2)
+        } else {
+            0.5 * a * ramp * ramp + v * (tau - ramp)
+        }
+    }
+
+    /// The fastest the reference moves along a leg of `length` m, m/s.
+    pub fn leg_peak_speed(&self, length: f64) -> f64 {
+        self.speed.min((self.acceleration * length).sqrt())
     }
 
     /// A square of side `side` counter-clockwise from `from` and back, dwelling at each corner.
@@ -152,7 +206,7 @@ impl WaypointPath {
     pub fn reached(&self, t: f64) -> usize {
         let mut clock = self.start;
         for (i, (a, b)) in self.legs().enumerate() {
-            clock += distance(a, b) / self.speed;
+            clock += self.leg_time(distance(a, b));
             if t < clock {
                 return i;
             }
@@ -170,9 +224,14 @@ impl WaypointPath {
     pub fn at(&self, t: f64) -> [f64; 2] {
         let mut clock = self.start;
         for (a, b) in self.legs() {
-            let leg = distance(a, b) / self.speed;
+            let length = distance(a, b);
+            let leg = self.leg_time(length);
             if t < clock + leg {
-                let s = ((t - clock) / leg).max(0.0);
+                let s = if length > 0.0 {
+                    self.leg_distance(length, t - clock) / length
+                } else {
+                    0.0
+                };
                 return [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])];
             }
             clock += leg + self.dwell;
@@ -185,7 +244,11 @@ impl WaypointPath {
 
     /// When the last dwell ends, s.
     pub fn end(&self) -> f64 {
-        self.start + self.length() / self.speed + self.len as f64 * self.dwell
+        let legs: f64 = self
+            .legs()
+            .map(|(a, b)| self.leg_time(distance(a, b)))
+            .sum();
+        self.start + legs + self.len as f64 * self.dwell
     }
 
     /// The legs `(from, to)` in order.
@@ -210,27 +273,68 @@ mod tests {
 
     #[test]
     fn a_square_visits_its_corners_at_its_speed_and_dwells() {
+        // Each 1 m leg: 0.4 s speeding up and slowing down at 0.25 m/s^2, 9.6 s at 0.1 m/s.
         let p = WaypointPath::square([0.0, 0.0], 1.0, 0.1, 1.0, 0.0).unwrap();
         assert!(close(p.at(-5.0), [0.0, 0.0]));
-        assert!(close(p.at(5.0), [0.5, 0.0]));
+        assert!(close(p.at(0.4), [0.02, 0.0]), "{:?}", p.at(0.4));
+        assert!(close(p.at(5.2), [0.5, 0.0]));
+        assert!(close(p.at(10.3), [1.0 - 0.5 * 0.25 * 0.01, 0.0]));
         assert!(
             close(p.at(10.5), [1.0, 0.0]),
             "dwelling at the first corner"
         );
-        assert!(close(p.at(21.5), [1.0, 1.0]));
-        assert!(close(p.at(27.0), [0.5, 1.0]));
-        assert_eq!(p.end(), 44.0);
+        assert!(close(p.at(22.0), [1.0, 1.0]));
+        assert!(close(p.at(28.0), [0.5, 1.0]));
+        assert!((p.end() - 45.6).abs() < 1e-12);
         assert!(close(p.at(100.0), [0.0, 0.0]), "holds at the last waypoint");
         assert!((p.length() - 4.0).abs() < 1e-12);
     }
 
     #[test]
     fn repeated_points_and_zero_dwell_are_fine() {
+        // A 0.5 m leg too short to reach 0.5 m/s at 0.25 m/s^2: 2 sqrt(2) s, peaking half way.
         let p = WaypointPath::new([0.0, 0.0], &[[0.0, 0.0], [0.3, 0.4]], 0.5, 0.0, 2.0).unwrap();
         assert!(close(p.at(2.0), [0.0, 0.0]));
-        assert!(close(p.at(2.5), [0.15, 0.2]));
-        assert!(close(p.at(3.0), [0.3, 0.4]));
+        let half = 2.0 + 2f64.sqrt();
+        assert!(close(p.at(half), [0.15, 0.2]));
+        assert!(close(p.at(2.0 + 2.0 * 2f64.sqrt()), [0.3, 0.4]));
+        assert!((p.leg_peak_speed(0.5) - 0.25f64.sqrt() * 0.5f64.sqrt()).abs() < 1e-12);
         assert!(p.at(2.7)[0].is_finite());
+    }
+
+    #[test]
+    fn legs_start_and_end_at_rest_within_the_acceleration() {
+        let p = WaypointPath::new(
+            [0.0; 2],
+            &[[1.0, 0.0], [1.0, 0.05], [0.0, 0.05]],
+            0.2,
+            0.0,
+            0.0,
+        )
+        .unwrap();
+        let dt = 1e-3;
+        let speed = |t: f64| {
+            let (a, b) = (p.at(t), p.at(t + dt));
+            distance(a, b) / dt
+        };
+        let steps = (p.end() / dt) as usize;
+        let mut last = 0.0;
+        for k in 0..steps {
+            let v = speed(k as f64 * dt);
+            assert!(v <= 0.2 + 1e-9, "{v} m/s at {} s", k as f64 * dt);
+            assert!(
+                (v - last).abs() <= LEG_ACCELERATION * dt + 1e-6,
+                "{last} -> {v} at {} s",
+                k as f64 * dt
+            );
+            last = v;
+        }
+        // At rest at each corner.
+        let mut clock = 0.0;
+        for (a, b) in p.legs() {
+            clock += p.leg_time(distance(a, b));
+            assert!(speed(clock - dt) < 1e-3 && close(p.at(clock), b), "{b:?}");
+        }
     }
 
     #[test]
@@ -268,11 +372,12 @@ mod tests {
     #[test]
     fn waypoints_count_as_reached_when_the_reference_arrives() {
         let path = WaypointPath::new([0.0; 2], &[[1.0, 0.0], [1.0, 1.0]], 0.5, 1.0, 10.0).unwrap();
+        // Each 1 m leg at 0.5 m/s: 2 s speeding up and slowing down, 1 s at speed.
         assert_eq!(path.reached(0.0), 0);
-        assert_eq!(path.reached(11.9), 0);
-        assert_eq!(path.reached(12.0), 1);
-        assert_eq!(path.reached(14.9), 1);
-        assert_eq!(path.reached(15.0), 2);
+        assert_eq!(path.reached(13.9), 0);
+        assert_eq!(path.reached(14.0), 1);
+        assert_eq!(path.reached(18.9), 1);
+        assert_eq!(path.reached(19.0), 2);
         assert_eq!(path.reached(100.0), 2);
     }
 }

@@ -129,6 +129,19 @@ pub struct RefusalReport {
     pub reason: String,
 }
 
+/// A reference slowed to the MPC's speed bound.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SlowedReport {
+    /// Vehicle time, s.
+    pub t: f64,
+    /// The fastest either axis of the reference asked for, m/s.
+    pub asked_mps: f64,
+    /// What it was slowed to, m/s.
+    pub allowed_mps: f64,
+    /// How many times slower it was followed.
+    pub factor: f64,
+}
+
 /// A helper thread that failed.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ThreadFailureEntry {
@@ -188,6 +201,9 @@ pub struct Report {
     pub failsafes: Vec<FailsafeReport>,
     /// Commands refused.
     pub refusals: Vec<RefusalReport>,
+    /// References faster than the MPC's speed bound: slowed along the same path (`factor` above
+    /// 1), or followed as given with the bound holding the ball back (`factor` 1).
+    pub slowed_references: Vec<SlowedReport>,
     /// Frames that did not arrive in time.
     pub frame_timeouts: u64,
     /// Faults of the board's frames: its clock going back or jumping, trackball readings that
@@ -282,6 +298,16 @@ impl Report {
                     t: *t,
                     command: format!("{c:?}"),
                     reason: why.to_string(),
+                })
+                .collect(),
+            slowed_references: summary
+                .slowed
+                .iter()
+                .map(|(t, s)| SlowedReport {
+                    t: *t,
+                    asked_mps: s.asked_mps,
+                    allowed_mps: s.allowed_mps,
+                    factor: s.factor,
                 })
                 .collect(),
             frame_timeouts: summary.frame_timeouts,
@@ -425,6 +451,21 @@ impl Report {
                 "  refused at {:.2} s: {} ({})\n",
                 r.t, r.command, r.reason
             ));
+        }
+        for s in &self.slowed_references {
+            if s.factor > 1.0 {
+                out.push_str(&format!(
+                    "  at {:.2} s the reference was slowed {:.2}x: it asks {:.3} m/s of an axis, \
+                     the MPC allows {:.3} m/s\n",
+                    s.t, s.factor, s.asked_mps, s.allowed_mps
+                ));
+            } else {
+                out.push_str(&format!(
+                    "  at {:.2} s the reference asks {:.3} m/s of an axis: followed as given, \
+                     the MPC's bound holds the ball to {:.3} m/s\n",
+                    s.t, s.asked_mps, s.allowed_mps
+                ));
+            }
         }
         if let Some(m) = &self.mission_run {
             out.push_str(&m.text());

@@ -66,6 +66,14 @@ fn summary() -> RunSummary {
             action: FailsafeAction::Hold,
         }],
         refusals: vec![(2.0, crate::Command::Arm, "already armed")],
+        slowed: vec![(
+            3.0,
+            crate::mode::Slowed {
+                asked_mps: 0.3,
+                allowed_mps: 0.135,
+                factor: 0.3 / 0.135,
+            },
+        )],
         frame_timeouts: 0,
         identifications: vec![
             IdentifyOutcome {
@@ -94,6 +102,7 @@ fn summary() -> RunSummary {
             overshoot_percent: Some(2.0),
             max_abs_tilt_deg: 1.0,
             max_speed_mps: 0.1,
+            max_plane_speed_mps: 0.09,
             rms_error_m: 0.01,
             max_error_m: 0.05,
             final_error_m: Some(0.001),
@@ -207,6 +216,11 @@ const KEYS: &[&str] = &[
     "refusals[].t",
     "seed",
     "sim_seconds",
+    "slowed_references",
+    "slowed_references[].allowed_mps",
+    "slowed_references[].asked_mps",
+    "slowed_references[].factor",
+    "slowed_references[].t",
     "thread_failures",
     "thread_failures[].message",
     "thread_failures[].t",
@@ -222,6 +236,7 @@ const KEYS: &[&str] = &[
     "tracking[].kind",
     "tracking[].max_abs_tilt_deg",
     "tracking[].max_error_m",
+    "tracking[].max_plane_speed_mps",
     "tracking[].max_speed_mps",
     "tracking[].overshoot_percent",
     "tracking[].rms_error_m",
@@ -292,6 +307,8 @@ fn the_summary_text_reads_the_typed_entries() {
          300.0500 us, p99 300.0500 us\n",
         "  3 telemetry samples skipped by clients slower than the run (a ground-station link \
          needs only the latest)\n",
+        "  at 3.00 s the reference was slowed 2.22x: it asks 0.300 m/s of an axis, the MPC \
+         allows 0.135 m/s\n",
     ] {
         assert!(text.contains(line), "{line:?} not in\n{text}");
     }

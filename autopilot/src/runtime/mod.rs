@@ -94,6 +94,8 @@ pub struct RunSummary {
     pub failsafes: Vec<FailsafeRecord>,
     /// Refused commands with the reason.
     pub refusals: Vec<(f64, Command, &'static str)>,
+    /// References slowed to the MPC's speed bound.
+    pub slowed: Vec<(f64, crate::mode::Slowed)>,
     /// Frames that did not arrive in time.
     pub frame_timeouts: u64,
     /// Identifications done during the run.
@@ -519,6 +521,7 @@ pub fn run_with_mission(
         tick: stats.tick,
         failsafes: stats.failsafes,
         refusals: stats.refusals,
+        slowed: stats.slowed,
         frame_timeouts: stats.frame_timeouts,
         identifications: results.identifications,
         identification_failures: results.failures,

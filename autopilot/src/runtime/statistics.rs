@@ -7,7 +7,7 @@ use hal::{Board, MotorCommand, Plane};
 
 use crate::TickOutput;
 use crate::core::Core;
-use crate::mode::{Command, Event, FailsafeAction, FailsafeKind, Mode};
+use crate::mode::{Command, Event, FailsafeAction, FailsafeKind, Mode, Slowed};
 use crate::mpc::metrics::{TrackSample, TrackingReport, measure};
 use crate::mpc::reference::Reference;
 use crate::mpc::{ExportedQp, QpStructure, SolveKind};
@@ -59,6 +59,8 @@ pub struct RunStats {
     pub failsafes: Vec<FailsafeRecord>,
     /// Refused commands with the reason.
     pub refusals: Vec<(f64, Command, &'static str)>,
+    /// References slowed to the MPC's speed bound.
+    pub slowed: Vec<(f64, Slowed)>,
     /// Frames that did not arrive in time.
     pub frame_timeouts: u64,
     /// MPC solve counts.
@@ -83,6 +85,7 @@ impl RunStats {
             max_abs_position: [0.0; 2],
             failsafes: Vec::new(),
             refusals: Vec::new(),
+            slowed: Vec::new(),
             frame_timeouts: 0,
             mpc_counts: MpcCounts::default(),
             settle,
@@ -127,6 +130,10 @@ impl RunStats {
                 tracing::warn!(t, ?command, why, "command refused");
                 self.refusals.push((t, *command, *why));
             }
+            Event::ReferenceSlowed(slowed) if self.slowed.len() < MAX_REFUSALS_KEPT => {
+                tracing::warn!(t, "{}", slowed.text());
+                self.slowed.push((t, *slowed));
+            }
             _ => {}
         }
     }
@@ -135,7 +142,7 @@ impl RunStats {
     pub fn tick(&mut self, t: f64, tick_us: f64, core: &Core, out: &TickOutput, board: &dyn Board) {
         self.tick.record(tick_us);
         if core.mode() == Mode::Track {
-            self.track_tick(t, tick_us, core, out);
+            self.track_tick(t, tick_us, core, out, board);
         } else if !self.track_samples.is_empty() {
             // TRACK ended: keep its samples and measure them after the run (measuring a path
             // takes far longer than a frame period).
@@ -171,7 +178,14 @@ impl RunStats {
         }
     }
 
-    fn track_tick(&mut self, t: f64, tick_us: f64, core: &Core, out: &TickOutput) {
+    fn track_tick(
+        &mut self,
+        t: f64,
+        tick_us: f64,
+        core: &Core,
+        out: &TickOutput,
+        board: &dyn Board,
+    ) {
         let mut solved = false;
         for plane in Plane::BOTH {
             let Some(step) = core.last_mpc(plane) else {
@@ -198,7 +212,7 @@ impl RunStats {
                 if !structures.iter().any(|s| s.plane == plane.name()) {
                     structures.push(mpc.structure(plane.name()));
                 }
-                let mut qp = mpc.export(plane.name(), t, &step.z0, step.u0, step.kind);
+                let mut qp = mpc.export(plane.name(), t, step.u0, step.kind);
                 qp.tick_us = tick_us;
                 qps.push(qp);
             }
@@ -206,12 +220,21 @@ impl RunStats {
         if solved {
             self.mpc_ticks.record(tick_us);
         }
+        // Tilt and speed are the plant's own where there is one (SITL): the bounds are to hold on
+        // the robot, not only on what its sensors say.
         let s = &out.telemetry.states;
+        let (tilt, speed) = match board.plant() {
+            Some(p) => (
+                [p.tilt(Plane::X), p.tilt(Plane::Y)],
+                [p.speed(Plane::X), p.speed(Plane::Y)],
+            ),
+            None => ([s[0][1], s[1][1]], [s[0][2], s[1][2]]),
+        };
         self.track_samples.push(TrackSample {
             t,
             position: [s[0][0], s[1][0]],
-            tilt_deg: s[0][1].abs().max(s[1][1].abs()).to_degrees(),
-            speed: s[0][2].hypot(s[1][2]),
+            tilt_deg: tilt[0].abs().max(tilt[1].abs()).to_degrees(),
+            speed,
         });
     }
 

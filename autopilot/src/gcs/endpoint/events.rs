@@ -212,6 +212,9 @@ impl Endpoint {
                 MavSeverity::MAV_SEVERITY_WARNING,
                 &format!("{} refused: {why}", command.name()),
             ),
+            Event::ReferenceSlowed(slowed) => {
+                self.text(MavSeverity::MAV_SEVERITY_WARNING, &slowed.text())
+            }
             Event::Accepted(Command::SetParam(p, value))
                 if self.mirror.values().get(p) != value =>
             {
