@@ -52,16 +52,20 @@ CASES = ["smooth-step:y:1.0", "smooth-step:y:1.0:1", "square:1.0:0.3", "circle:0
 def export(ballbot, spec, out):
     qps = out / "qps.json"
     report = out / "report.json"
+    # Followed as given (MPC_REF_SPEED = 0): slowed to the bound, as by default, they would not
+    # make the bounds bind.
+    params = ROOT / "bench" / "as-given.toml"
     subprocess.run([str(ballbot), "sitl", "--track", spec, "--seed", "4", "--export-qps", str(qps),
-                    "--report", str(report), "--gcs", "none"], check=True, capture_output=True)
+                    "--report", str(report), "--gcs", "none", "--params", str(params)],
+                   check=True, capture_output=True)
     return json.loads(qps.read_text()), json.loads(report.read_text())
 
 
 class DaqpExact:
     """DAQP on our softened QP in the variables [U, sigma]: minimise U'HU/2 + f'U + |sigma|^2/2 +
     sqrt(softness) sum(sigma) subject to G U - sigma / sqrt(softness) <= bound - offset, G U +
-    sigma / sqrt(softness) >= -bound - offset, |U| <= u_max, sigma >= 0 (the last two as DAQP's
-    simple bounds)."""
+    sigma / sqrt(softness) >= -bound - offset, |U - u_centre| <= u_max, sigma >= 0 (the last two
+    as DAQP's simple bounds)."""
 
     def __init__(self, s):
         h = np.array(s["h"])
@@ -80,8 +84,9 @@ class DaqpExact:
         offset = np.array(qp["offset"])
         inf = 1e30 * np.ones(self.m)
         f = np.concatenate([np.array(qp["f"]), self.root * np.ones(self.m)])
-        upper = np.concatenate([self.u_max * np.ones(self.n), inf, self.bound - offset, inf])
-        lower = np.concatenate([-self.u_max * np.ones(self.n), np.zeros(self.m), -inf,
+        centre = np.array(qp.get("u_centre", np.zeros(self.n)))
+        upper = np.concatenate([centre + self.u_max, inf, self.bound - offset, inf])
+        lower = np.concatenate([centre - self.u_max, np.zeros(self.m), -inf,
                                 -self.bound - offset])
         return f, upper, lower
 
@@ -111,8 +116,9 @@ class DaqpNative:
 
     def bounds(self, qp):
         offset = np.array(qp["offset"])
-        upper = np.concatenate([self.u_max * np.ones(self.n), self.bound - offset])
-        lower = np.concatenate([-self.u_max * np.ones(self.n), -self.bound - offset])
+        centre = np.array(qp.get("u_centre", np.zeros(self.n)))
+        upper = np.concatenate([centre + self.u_max, self.bound - offset])
+        lower = np.concatenate([centre - self.u_max, -self.bound - offset])
         return upper, lower
 
     def solve(self, qp):

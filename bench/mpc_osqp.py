@@ -25,7 +25,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 BALLBOT = ROOT / "target" / "release" / "ballbot"
 RUNS = [
     ("default pipeline: 20 cm smooth step", []),
-    ("1 m smooth step in 3 s (bounds bind)", ["--track", "smooth-step:y:1.0"]),
+    # Followed as given (the bounds bind): by default it is slowed to the bound.
+    ("1 m smooth step in 3 s, as given (bounds bind)",
+     ["--track", "smooth-step:y:1.0", "--params", str(ROOT / "bench" / "as-given.toml")]),
     ("1 m square at 10 cm/s", ["--track", "square:1.0:0.1"]),
 ]
 
@@ -42,7 +44,7 @@ def softened(structure, qp):
     """The QP we solve, in the variables [U, sigma] with sigma = sqrt(softness) * slack (the same
     scaling our active-set solver uses): minimise U'HU/2 + f'U + |sigma|^2/2 + sqrt(softness)
     sum(sigma) subject to |G U + offset| <= bound + sigma / sqrt(softness), sigma >= 0,
-    |U| <= u_max. Returned in OSQP's form l <= A x <= u."""
+    |U - u_centre| <= u_max. Returned in OSQP's form l <= A x <= u."""
     h = np.array(structure["h"])
     g = np.array(structure["g"])
     bound = np.array(structure["bound"])
@@ -63,8 +65,9 @@ def data_vectors(structure, qp, n, m, root):
     offset = np.array(qp["offset"])
     inf = np.inf * np.ones(m)
     q = np.concatenate([np.array(qp["f"]), root * np.ones(m)])
-    lo = np.concatenate([-inf, -bound - offset, np.zeros(m), -structure["u_max"] * np.ones(n)])
-    hi = np.concatenate([bound - offset, inf, inf, structure["u_max"] * np.ones(n)])
+    centre = np.array(qp.get("u_centre", np.zeros(n)))
+    lo = np.concatenate([-inf, -bound - offset, np.zeros(m), centre - structure["u_max"]])
+    hi = np.concatenate([bound - offset, inf, inf, centre + structure["u_max"]])
     return q, lo, hi
 
 

@@ -215,7 +215,7 @@ pub struct Slowed {
     /// The fastest either axis of the reference asked for, m/s.
     pub asked_mps: f64,
     /// What a path was slowed to (`MPC_REF_SPEED` times `MPC_SPEED_MAX`), or for one followed
-    /// as given (a step, or `MPC_REF_SPEED = 0`) the bound the MPC holds it to, m/s.
+    /// as given (`MPC_REF_SPEED = 0`) the bound the MPC holds it to, m/s.
     pub allowed_mps: f64,
     /// Every time of the path is this many times longer (1: followed as given).
     pub factor: f64,

@@ -292,6 +292,29 @@ def test_mission_is_flown(tracking_vehicle):
     assert hb.custom_mode == IDLE
 
 
+def test_a_mission_faster_than_the_speed_bound_is_slowed_and_says_so(tracking_vehicle):
+    """A DO_CHANGE_SPEED above MPC_SPEED_MAX: the path is flown slowed along its legs, and a
+    STATUSTEXT says by how much (issue 13: never followed off the path in silence)."""
+    v = tracking_vehicle
+    v.arm()
+    p = v.recv("LOCAL_POSITION_NED", 3.0)
+    speed = mavlink.MAVLink_mission_item_int_message(
+        SYSID, COMPID, 0, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 1,
+        1.0, 0.4, -1.0, 0.0, 0, 0, 0.0, mavlink.MAV_MISSION_TYPE_MISSION)
+    # Legs long enough (0.8 m) to reach 0.4 m/s at the legs' 0.25 m/s^2.
+    items = [speed, local_item(1, p.x + 0.8, p.y), local_item(2, p.x + 0.8, p.y + 0.8)]
+    upload(v, items)
+    t0 = time.monotonic()
+    v.command_accepted(mavlink.MAV_CMD_MISSION_START, 0.0, float(len(items) - 1))
+    text = v.statustext_matching(lambda t: t.startswith("path slowed"), 5.0,
+                                 "STATUSTEXT saying the path was slowed", since=t0)
+    # 0.4 m/s asked of an axis, 0.9 * MPC_SPEED_MAX = 0.135 allowed: 2.96 times slower.
+    assert text == "path slowed 2.96x: asks 0.400 m/s, bound 0.135", text
+    v.heartbeat(5.0, cond=lambda m: m.custom_mode == TRACK and armed(m),
+                what="HEARTBEAT showing TRACK after MISSION_START")
+    v.disarm()
+
+
 def test_arm_disarm_arm_is_carried_out_each_time(vehicle):
     """The same command again after another one is a new command, not a retry."""
     v = vehicle

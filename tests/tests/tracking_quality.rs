@@ -128,13 +128,11 @@ fn paths_faster_than_the_bound_are_slowed_along_the_same_path_and_say_so() {
         ("square:1.0:0.3", None, None),
         ("circle:0.5:10", None, None),
         ("figure-eight:1.0:40", None, None),
+        ("smooth-step:y:1.0:1", None, None),
     ]);
-    // Each axis of each asks for more than 0.135 m/s (0.9 of the bound, MPC_REF_SPEED).
-    let asked = [
-        0.3,
-        std::f64::consts::PI * 0.1,
-        2.0 * std::f64::consts::PI / 40.0,
-    ];
+    // Each asks an axis for more than 0.135 m/s (0.9 of the bound, MPC_REF_SPEED).
+    let pi = std::f64::consts::PI;
+    let asked = [0.3, pi * 0.1, 2.0 * pi / 40.0, pi / 2.0];
     for ((spec, t, report), asked) in results.iter().zip(asked) {
         let slowed = report
             .slowed_references
@@ -150,17 +148,28 @@ fn paths_faster_than_the_bound_are_slowed_along_the_same_path_and_say_so() {
             report.summary_text().contains("the reference was slowed"),
             "{spec}: the summary does not say so"
         );
-        // Followed on its own path: as close as a path within the bound.
-        assert!(
-            t.rms_error_m <= 0.003,
-            "{spec}: rms cross-track {} m",
-            t.rms_error_m
-        );
-        assert!(
-            t.max_error_m <= 0.008,
-            "{spec}: max cross-track {} m",
-            t.max_error_m
-        );
+        if spec.starts_with("smooth-step") {
+            // Slowed 11.6 times it does not overshoot (riding the bound, it does: 6-8 %).
+            let overshoot = t.overshoot_percent.expect("a step");
+            assert!(overshoot <= 2.0, "{spec}: overshoot {overshoot} %");
+            assert!(
+                t.settle_s.is_some_and(|s| s <= 12.0),
+                "{spec}: {:?}",
+                t.settle_s
+            );
+        } else {
+            // Followed on its own path: as close as a path within the bound.
+            assert!(
+                t.rms_error_m <= 0.003,
+                "{spec}: rms cross-track {} m",
+                t.rms_error_m
+            );
+            assert!(
+                t.max_error_m <= 0.008,
+                "{spec}: max cross-track {} m",
+                t.max_error_m
+            );
+        }
         assert_within_bounds(spec, t);
     }
 }

@@ -562,8 +562,8 @@ impl Core {
 
     /// `reference`, or the same path slowed so that no axis asks more than `MPC_REF_SPEED` times
     /// `MPC_SPEED_MAX` (an event says so); refused when that would make it over 50 times slower.
-    /// A step, or any reference with `MPC_REF_SPEED = 0`, is kept as it is; past `MPC_SPEED_MAX`
-    /// the event says that the MPC's bounds hold it back.
+    /// With `MPC_REF_SPEED = 0` a reference is kept as it is; past `MPC_SPEED_MAX` the event
+    /// says that the MPC's bounds hold it back.
     fn within_speed_bound(
         &self,
         reference: Reference,
@@ -572,10 +572,9 @@ impl Core {
         let bound = self.params.get(P::MPC_SPEED_MAX);
         let fraction = self.params.get(P::MPC_REF_SPEED);
         let asked = reference.peak_plane_speed();
-        let step = matches!(reference, Reference::SmoothStep { .. });
-        if fraction <= 0.0 || step {
-            // Followed as given (a step has no path to leave; MPC_REF_SPEED = 0 is the paper's):
-            // the MPC's bounds hold the ball back, and a reference beyond them says so.
+        if fraction <= 0.0 {
+            // Followed as given (the paper's): the MPC's bounds hold the ball back, and a
+            // reference beyond them says so.
             if asked > bound {
                 events.push(Event::ReferenceSlowed(Slowed {
                     asked_mps: asked,

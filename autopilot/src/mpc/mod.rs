@@ -56,7 +56,9 @@ pub struct MpcSettings {
     /// Bounds on the prediction: |tilt| rad, |pos'| m/s, |tilt'| rad/s (`MPC_TILT_MAX`,
     /// `MPC_SPEED_MAX`, `MPC_RATE_MAX` less `MPC_BACKOFF`).
     pub state_bounds: [f64; 3],
-    /// |u_mpc|, steps/s.
+    /// |u_mpc|, steps/s; with `input_reference`, |u_mpc - c_ff|: the bound is on the input's
+    /// departure from the one that holds the reference, so how far the reference is from where
+    /// the LQR holds does not use it up.
     pub u_max: f64,
     /// Penalty on the softened state bounds.
     pub softness: f64,
@@ -140,7 +142,7 @@ type State = SVector<f64, STATES>;
 type Transition = SMatrix<f64, STATES, STATES>;
 
 /// One exported QP: minimise `U' H U / 2 + f' U + softness sum(s + s^2 / 2)` subject to
-/// `|G U + offset| <= bound + s`, `s >= 0` and `|U| <= u_max`.
+/// `|G U + offset| <= bound + s`, `s >= 0` and `|U - u_centre| <= u_max`.
 #[derive(Debug, Clone, Serialize)]
 pub struct ExportedQp {
     /// Plane.
@@ -151,6 +153,9 @@ pub struct ExportedQp {
     pub f: Vec<f64>,
     /// The state-bound rows' offsets `Gamma z0` (per bound and step).
     pub offset: Vec<f64>,
+    /// The centre of each input's bounds: the input that holds the step's reference
+    /// (`MPC_R_REF`), else 0.
+    pub u_centre: Vec<f64>,
     /// Our first input.
     pub u0: f64,
     /// How we solved it.
@@ -462,15 +467,17 @@ impl DualModeMpc {
                 self.sd_hi[b * nc + k] = s.state_bounds[b] - offset;
             }
         }
-        self.sd_lo[3 * nc..].iter_mut().for_each(|v| *v = -s.u_max);
-        self.sd_hi[3 * nc..].iter_mut().for_each(|v| *v = s.u_max);
+        for k in 0..n {
+            self.sd_lo[3 * nc + k] = self.feedforward[k] - s.u_max;
+            self.sd_hi[3 * nc + k] = self.feedforward[k] + s.u_max;
+        }
         match self
             .soft_dual
             .solve(self.u.as_slice(), &self.sd_lo, &self.sd_hi, &mut self.sd_x)
         {
             Ok(_) if self.sd_x[0].is_finite() => {
                 self.as_x[..n].copy_from_slice(&self.sd_x);
-                Some(self.sd_x[0].clamp(-s.u_max, s.u_max))
+                Some(self.clamp_first(self.sd_x[0]))
             }
             _ => None,
         }
@@ -494,14 +501,16 @@ impl DualModeMpc {
         self.as_bounds[row..row + 3 * nc]
             .iter_mut()
             .for_each(|v| *v = 0.0);
-        self.as_bounds[row + 3 * nc..]
-            .iter_mut()
-            .for_each(|v| *v = -s.u_max);
+        // +U_k >= c_ff,k - u_max and -U_k >= -c_ff,k - u_max.
+        for k in 0..n {
+            self.as_bounds[row + 3 * nc + 2 * k] = self.feedforward[k] - s.u_max;
+            self.as_bounds[row + 3 * nc + 2 * k + 1] = -self.feedforward[k] - s.u_max;
+        }
         match self
             .active_set
             .solve(&self.as_linear, &self.as_bounds, &mut self.as_x)
         {
-            Ok(_) if self.as_x[0].is_finite() => Some(self.as_x[0].clamp(-s.u_max, s.u_max)),
+            Ok(_) if self.as_x[0].is_finite() => Some(self.clamp_first(self.as_x[0])),
             _ => None,
         }
     }
@@ -619,6 +628,12 @@ impl DualModeMpc {
             *v = 1.0;
         }
         b
+    }
+
+    /// A first input within its bounds (`u_max` about its centre).
+    fn clamp_first(&self, u0: f64) -> f64 {
+        let c = self.feedforward[0];
+        u0.clamp(c - self.settings.u_max, c + self.settings.u_max)
     }
 
     /// The settings.
@@ -758,6 +773,13 @@ impl DualModeMpc {
         for r in 0..STATES {
             self.b_buf[r] = first[r] / d[r];
         }
+        // U / u_max <= 1 + c_ff / u_max, then -U / u_max <= 1 - c_ff / u_max.
+        let inputs = STATES * n + 9 * s.bounded;
+        for k in 0..n {
+            let centre = self.feedforward[k] / s.u_max;
+            self.b_buf[inputs + k] = 1.0 + centre;
+            self.b_buf[inputs + n + k] = 1.0 - centre;
+        }
         let updated =
             self.solver.update_q(&self.q_buf).is_ok() && self.solver.update_b(&self.b_buf).is_ok();
         if !updated {
@@ -770,7 +792,7 @@ impl DualModeMpc {
                     *x = scaled * s.u_max;
                 }
                 let u0 = self.as_x[0];
-                u0.is_finite().then(|| u0.clamp(-s.u_max, s.u_max))
+                u0.is_finite().then(|| self.clamp_first(u0))
             }
             _ => None,
         }
@@ -797,7 +819,12 @@ impl DualModeMpc {
     fn meets_bounds(&self) -> bool {
         let s = self.settings;
         let nc = s.bounded;
-        if self.u.iter().any(|u| !u.is_finite() || u.abs() > s.u_max) {
+        if self
+            .u
+            .iter()
+            .zip(self.feedforward.iter())
+            .any(|(u, c)| !u.is_finite() || (u - c).abs() > s.u_max)
+        {
             return false;
         }
         (0..3).all(|b| {
@@ -818,6 +845,7 @@ impl DualModeMpc {
             t,
             f: self.f.iter().copied().collect(),
             offset,
+            u_centre: self.feedforward.iter().copied().collect(),
             u0,
             kind,
             tick_us: f64::NAN,
