@@ -189,10 +189,13 @@ impl P {
         &SPECS[self as usize]
     }
 
-    /// Whether the LQR and MPC designs depend on it (changing it redesigns them).
+    /// Whether the LQR and MPC designs depend on it (changing it redesigns them): the LQR's,
+    /// the MPC's and its state estimator's, but not `MPC_REF_SPEED` (read when a reference
+    /// arrives).
     pub fn shapes_design(self) -> bool {
         let name = self.spec().name;
-        name.starts_with("LQR_") || name.starts_with("MPC_")
+        (name.starts_with("LQR_") || name.starts_with("MPC_") || name.starts_with("EST_"))
+            && self != P::MPC_REF_SPEED
     }
 
     /// The parameter of a name.

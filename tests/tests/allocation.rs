@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use autopilot::hub::{Hub, RunEvent, Sample, TickSample};
 use autopilot::mpc::SolveKind;
 use autopilot::mpc::reference::Reference;
-use autopilot::{Command, Event, Mode, Outcome};
+use autopilot::{Command, Event, Mode, Outcome, P};
 use hal::{Board, Plane, SimBoard};
 
 struct Counting;
@@ -68,6 +68,8 @@ fn the_control_tick_allocates_nothing_in_any_mode() {
         let frame = board.read_frame().unwrap();
         commands.clear();
         match tick {
+            // Followed as given: slowed to the bound, the step would not make the bounds bind.
+            30 => commands.push(Command::SetParam(P::MPC_REF_SPEED, 0.0)),
             40 => commands.push(Command::Arm),
             1_000 => commands.push(Command::SetMode(Mode::Lqr)),
             1_400 => {

@@ -6,7 +6,7 @@ use autopilot::mpc::metrics::TrackingReport;
 use autopilot::mpc::reference::Reference;
 use autopilot::runtime::{RunConfig, Scheduled, run};
 use autopilot::sitl::{MissionChoice, SitlOptions, TrackSpec, run_sitl};
-use autopilot::{Command, Mode};
+use autopilot::{Command, Mode, P};
 use hal::{Board, MotorCommand, Plane, SensorFrame, SimBoard};
 
 /// `ballbot sitl --track SPEC --seed SEED`: the track mission.
@@ -117,6 +117,12 @@ fn truth_track_observed(
     };
     let config = RunConfig {
         schedule: vec![
+            // References followed as given: these runs are about the MPC itself, its bounds
+            // included (slowed to the bound, a fast step would not make them bind).
+            Scheduled {
+                t: 0.1,
+                command: Command::SetParam(P::MPC_REF_SPEED, 0.0),
+            },
             Scheduled {
                 t: 0.2,
                 command: Command::Arm,
@@ -194,7 +200,7 @@ fn a_failing_solver_falls_back_to_the_lqr_without_a_bad_command() {
             .all(|c| c.step_rate.iter().all(|r| r.is_finite()))
     );
     // LQR alone holds where TRACK started: the step is not followed.
-    let t = summary.tracking.unwrap();
+    let t = summary.tracking.last().expect("tracked");
     assert!(t.settle_s.is_none());
 }
 
@@ -212,7 +218,7 @@ fn a_step_that_needs_the_bounds_is_solved_by_the_constrained_qp() {
     // The active-set method solves every one of them within its budget; clarabel is not needed.
     assert_eq!(summary.mpc_counts.clarabel, 0, "{:?}", summary.mpc_counts);
     assert_eq!(summary.mpc_counts.failures, 0);
-    let t = summary.tracking.unwrap();
+    let t = summary.tracking.last().expect("tracked");
     assert!(t.settle_s.is_some(), "reaches the target: {t:?}");
     assert!(t.max_abs_tilt_deg < 5.0, "tilt {}", t.max_abs_tilt_deg);
 }

@@ -369,6 +369,9 @@ impl Core {
                 self.balance.iter_mut().for_each(DoubleLoop::reset);
             }
             if matches!(to, Mode::Lqr | Mode::Track) {
+                if !matches!(self.mode, Mode::Lqr | Mode::Track) {
+                    self.tracking.reset_estimates();
+                }
                 self.feedback.iter_mut().for_each(StateFeedback::reset);
                 for i in 0..2 {
                     self.position_ref[i] = self.last_states[i][0];
@@ -521,11 +524,14 @@ impl Core {
                 } else {
                     [self.last_states[0][0], self.last_states[1][0]]
                 };
+                // The path leaves TRACK_LEAD after it was given, as every reference does: the MPC
+                // sees it coming.
+                let lead = crate::mpc::tracking::TRACK_LEAD;
                 let relative = crate::mpc::tracking::relative_path(
                     &path,
                     origin,
                     [self.last_states[0][0], self.last_states[1][0]],
-                    frame.time_us as f64 * 1e-6,
+                    frame.time_us as f64 * 1e-6 + lead,
                 )
                 .map_err(|_| Outcome::Denied("the path is not one TRACK can follow"))?;
                 if self.mode != Mode::Track {
@@ -852,6 +858,9 @@ impl Core {
                 }
             }
             Mode::Lqr | Mode::Track => {
+                // The state estimate runs in LQR too, so that TRACK starts from a settled one.
+                let previous = [0, 1].map(|i| self.feedback[i].previous());
+                self.tracking.observe(&states, previous);
                 let mpc_input = if self.mode == Mode::Track {
                     self.track(frame.time_us, &states)
                 } else {

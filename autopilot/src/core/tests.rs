@@ -670,8 +670,11 @@ fn a_path_from_lqr_enters_track_and_its_reference_moves_along_it() {
         }
     ));
     assert_eq!(out.telemetry.waypoints_reached, 0);
-    // AND as vehicle time passes the reference moves toward the first waypoint (each leg 1.4 s:
-    // 0.4 s speeding up and slowing down at 0.25 m/s^2), then reaches both
+    // AND after the 1 s lead (TRACK_LEAD) the reference moves toward the first waypoint (each
+    // leg 1.4 s: 0.4 s speeding up and slowing down at 0.25 m/s^2), then reaches both
+    let lead = rig.idle(200);
+    let still = lead.last().expect("ticks").telemetry.reference;
+    assert!(still[0].abs() < 1e-9 && still[1].abs() < 1e-9, "{still:?}");
     let half = rig.idle(140);
     let reference = half.last().expect("ticks").telemetry.reference;
     assert!(

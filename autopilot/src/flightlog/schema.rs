@@ -182,7 +182,11 @@ pub fn mpc() -> Value {
             ("u0", number("the first input, steps/s")),
             (
                 "z0",
-                numbers(5, "predictor state [pos - hold, tilt, pos', tilt', u_prev]"),
+                numbers(
+                    5,
+                    "predictor state [pos - hold, tilt, pos', tilt', u_prev] (the state \
+                     estimate with MPC_EST > 0)",
+                ),
             ),
             ("dt", number("the MPC's step, s")),
             (

@@ -135,14 +135,10 @@ impl StateEstimator {
         [x[0], x[1], x[2], x[3]]
     }
 
-    /// The last estimate.
-    pub fn estimate(&self) -> [f64; 4] {
-        [
-            self.estimate[0],
-            self.estimate[1],
-            self.estimate[2],
-            self.estimate[3],
-        ]
+    /// The last estimate (none since the last reset).
+    pub fn estimate(&self) -> Option<[f64; 4]> {
+        let e = &self.estimate;
+        self.predicted.map(|_| [e[0], e[1], e[2], e[3]])
     }
 }
 

@@ -471,10 +471,18 @@ impl DualModeMpc {
             self.sd_lo[3 * nc + k] = self.feedforward[k] - s.u_max;
             self.sd_hi[3 * nc + k] = self.feedforward[k] + s.u_max;
         }
-        match self
-            .soft_dual
-            .solve(self.u.as_slice(), &self.sd_lo, &self.sd_hi, &mut self.sd_x)
-        {
+        let mut result =
+            self.soft_dual
+                .solve(self.u.as_slice(), &self.sd_lo, &self.sd_hi, &mut self.sd_x);
+        if matches!(result, Err(ActiveSetError::IterationLimit(_))) {
+            // Started from the last solve's active set, far from this one's (a state that
+            // jumped): once more from the empty set before handing over to Goldfarb-Idnani.
+            self.soft_dual.forget();
+            result =
+                self.soft_dual
+                    .solve(self.u.as_slice(), &self.sd_lo, &self.sd_hi, &mut self.sd_x);
+        }
+        match result {
             Ok(_) if self.sd_x[0].is_finite() => {
                 self.as_x[..n].copy_from_slice(&self.sd_x);
                 Some(self.clamp_first(self.sd_x[0]))
@@ -651,9 +659,11 @@ impl DualModeMpc {
         }
     }
 
-    /// The last state estimate (`None` with `MPC_EST = 0`).
+    /// The last state estimate (`None` with `MPC_EST = 0`, or before the first [`observe`]).
+    ///
+    /// [`observe`]: DualModeMpc::observe
     pub fn estimate(&self) -> Option<[f64; 4]> {
-        self.estimator.as_ref().map(StateEstimator::estimate)
+        self.estimator.as_ref().and_then(StateEstimator::estimate)
     }
 
     /// Starts the state estimate afresh (entering TRACK).
@@ -908,11 +918,20 @@ mod tests {
     use hal::{Plant, PlantParams};
 
     fn mpc() -> DualModeMpc {
+        mpc_with_budget(None)
+    }
+
+    /// With an active-set budget of `budget` steps (None: `MPC_AS_ITER`'s default).
+    fn mpc_with_budget(budget: Option<usize>) -> DualModeMpc {
         let lin = Plant::new(PlantParams::default(), 0).linearize();
         let model = PlanarModel::from_ab(&lin.a, &lin.b);
         let params = Params::default();
         let design = design_lqr(&model, ModelSource::Truth, &params, 0.005).unwrap();
-        DualModeMpc::new(&design, MpcSettings::new(&params), 0.005).unwrap()
+        let mut settings = MpcSettings::new(&params);
+        if let Some(budget) = budget {
+            settings.active_set_budget = budget;
+        }
+        DualModeMpc::new(&design, settings, 0.005).unwrap()
     }
 
     #[test]
@@ -961,7 +980,9 @@ mod tests {
         let mut slow = mpc();
         slow.set_skip_active_set(true);
         // The Goldfarb-Idnani method (slacks as variables) on the same QPs: the same optimum.
-        let mut gi = mpc();
+        // From its cold start (the slack bounds) the hardest of these states take it more than
+        // the run's budget; here it is the reference, so it gets room.
+        let mut gi = mpc_with_budget(Some(2000));
         gi.set_skip_soft_dual(true);
         let u_max = fast.settings().u_max;
         let mut compared = 0;
@@ -990,7 +1011,7 @@ mod tests {
                         assert_eq!(kind, SolveKind::ActiveSet, "{z0:?} -> {target}");
                     }
                     let (u_gi, kind) = gi.solve(&z0, &[0.0; 4], &reference, false);
-                    assert_eq!(kind, SolveKind::GoldfarbIdnani);
+                    assert_eq!(kind, SolveKind::GoldfarbIdnani, "{z0:?} -> {target}");
                     assert!(
                         (u_fast - u_gi).abs() < 1e-7 * u_max,
                         "{z0:?} -> {target}: least-distance dual {u_fast}, Goldfarb-Idnani {u_gi}"

@@ -10,12 +10,17 @@ use super::reference::Reference;
 use super::waypoints::{MAX_WAYPOINTS, PathError, WaypointPath};
 use super::{DualModeMpc, MAX_HORIZON, SolveKind};
 
+/// A reference starts moving this long after it was given, s: the MPC sees it coming over its
+/// horizon and leans into it, where a path leaving at once would be chased.
+pub const TRACK_LEAD: f64 = 1.0;
+
 /// The last MPC solve of a plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MpcStep {
     /// Frame time, us.
     pub time_us: u64,
-    /// The predictor state `[pos - hold, tilt, pos', tilt', u_prev]`.
+    /// The predictor state `[pos - hold, tilt, pos', tilt', u_prev]` (from the state estimate
+    /// with `MPC_EST > 0`; the low-pass's memory is the rest of the predictor's state).
     pub z0: [f64; 5],
     /// The first input.
     pub u0: f64,
@@ -137,6 +142,20 @@ impl Tracker {
         self.filtered = [0.0; 2];
         self.filters = [Butterworth2::new(cutoff_hz, rate_hz); 2];
         self.tick = 0;
+    }
+
+    /// One tick of each plane's state estimate (in LQR and TRACK, before [`Tracker::step`]):
+    /// the measured states and the commands sent last tick.
+    pub fn observe(&mut self, states: &PlanarStates, previous: [f64; 2]) {
+        for (i, mpc) in self.mpc.iter_mut().enumerate() {
+            if let Some(mpc) = mpc {
+                mpc.observe(&states[i], previous[i]);
+            }
+        }
+    }
+
+    /// Starts the state estimates afresh (entering LQR or TRACK from another mode).
+    pub fn reset_estimates(&mut self) {
         for mpc in self.mpc.iter_mut().flatten() {
             mpc.reset_estimate();
         }
@@ -180,7 +199,7 @@ impl Tracker {
                 continue;
             }
             let settings = *mpc.settings();
-            let s = mpc.observe(&states[i], loops[i].previous);
+            let s = mpc.estimate().unwrap_or(states[i]);
             if self.tick.is_multiple_of(settings.ratio as u64) {
                 let dt = settings.ratio as f64 * period;
                 let refs = &mut self.horizon_refs[i];

@@ -275,7 +275,7 @@ impl Report {
                 })
                 .collect(),
             lqr: BTreeMap::new(),
-            tracking: summary.tracking.iter().cloned().collect(),
+            tracking: summary.tracking.clone(),
             mpc: MpcReport::of(summary),
             tick: TickReport {
                 us_p50: summary.tick.quantile(0.5),

@@ -94,7 +94,7 @@ fn summary() -> RunSummary {
             },
         )],
         hub_dropped: 3,
-        tracking: Some(TrackingReport {
+        tracking: vec![TrackingReport {
             kind: "smooth-step".to_string(),
             axis: Some("y".to_string()),
             distance_m: 0.2,
@@ -106,7 +106,7 @@ fn summary() -> RunSummary {
             rms_error_m: 0.01,
             max_error_m: 0.05,
             final_error_m: Some(0.001),
-        }),
+        }],
         mpc_counts: MpcCounts {
             solves: 10,
             failures: 1,

@@ -37,8 +37,8 @@ use super::models::design_plane;
 /// s: long enough to see where the robot settles.
 pub const AFTER_FAILURE: f64 = 5.0;
 
-/// When a path entered from LQR starts moving: TRACK holds this long first, s.
-pub const TRACK_LEAD: f64 = 1.0;
+/// When a path starts moving after it was given, s.
+pub use crate::mpc::tracking::TRACK_LEAD;
 
 /// What the loop owes the mission.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -691,7 +691,7 @@ fn use_model(core: &mut Core, outcomes: &[IdentifyOutcome]) -> Result<(), String
 }
 
 /// The commands that make TRACK follow `path` from where the vehicle is: entering TRACK
-/// (from LQR the path starts [`TRACK_LEAD`] later), or from where TRACK holds now.
+/// or from where TRACK holds now; the path starts [`TRACK_LEAD`] after `time_us`.
 fn path_commands(
     path: &PathSpec,
     core: &Core,
@@ -705,7 +705,7 @@ fn path_commands(
             let origin = core.track_origin();
             (
                 [tm.reference[0] - origin[0], tm.reference[1] - origin[1]],
-                now,
+                now + TRACK_LEAD,
             )
         }
         _ => ([0.0; 2], now + TRACK_LEAD),

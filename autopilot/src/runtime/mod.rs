@@ -107,8 +107,8 @@ pub struct RunSummary {
     pub thread_failures: Vec<(f64, crate::watch::ThreadFailure)>,
     /// Telemetry samples the hub's clients were too slow to take.
     pub hub_dropped: u64,
-    /// How TRACK followed its reference (the last TRACK period).
-    pub tracking: Option<crate::mpc::metrics::TrackingReport>,
+    /// How TRACK followed each reference it was given, in order.
+    pub tracking: Vec<crate::mpc::metrics::TrackingReport>,
     /// MPC solves, failures and constrained solves.
     pub mpc_counts: MpcCounts,
     /// Durations of the ticks that ran an MPC solve.
@@ -503,7 +503,7 @@ pub fn run_with_mission(
     if let Some(hub) = hub {
         hub.publish(&Sample::Event(RunEvent::Ended(final_mode)));
     }
-    let tracking = stats.tracking(core);
+    let tracking = stats.tracking();
     if let Some(path) = &config.export_qps {
         stats.write_exported(path);
     }

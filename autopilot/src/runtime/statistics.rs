@@ -68,8 +68,12 @@ pub struct RunStats {
     settle: f64,
     armed_at: Option<f64>,
     identify_seen_at: Option<f64>,
+    /// TRACK's samples since its reference (and origin) last changed.
     track_samples: Vec<TrackSample>,
-    last_track: Option<(Reference, [f64; 2], Vec<TrackSample>)>,
+    /// The reference and origin those samples follow.
+    track_reference: Option<(Reference, [f64; 2])>,
+    /// Each reference followed before, with its samples, measured after the run.
+    track_segments: Vec<(Reference, [f64; 2], Vec<TrackSample>)>,
     export: Option<(Vec<QpStructure>, Vec<ExportedQp>)>,
 }
 
@@ -92,7 +96,8 @@ impl RunStats {
             armed_at: None,
             identify_seen_at: None,
             track_samples: Vec::new(),
-            last_track: None,
+            track_reference: None,
+            track_segments: Vec::new(),
             export: export.then(|| (Vec::new(), Vec::new())),
         }
     }
@@ -143,14 +148,10 @@ impl RunStats {
         self.tick.record(tick_us);
         if core.mode() == Mode::Track {
             self.track_tick(t, tick_us, core, out, board);
-        } else if !self.track_samples.is_empty() {
+        } else {
             // TRACK ended: keep its samples and measure them after the run (measuring a path
             // takes far longer than a frame period).
-            self.last_track = Some((
-                core.reference(),
-                core.track_origin(),
-                std::mem::take(&mut self.track_samples),
-            ));
+            self.close_track_segment();
         }
         if let Some(armed) = self.armed_at
             && core.armed()
@@ -220,6 +221,13 @@ impl RunStats {
         if solved {
             self.mpc_ticks.record(tick_us);
         }
+        // A new reference (or origin) starts a segment of its own: each is measured against the
+        // reference it followed.
+        let following = (core.reference(), core.track_origin());
+        if self.track_reference != Some(following) {
+            self.close_track_segment();
+            self.track_reference = Some(following);
+        }
         // Tilt and speed are the plant's own where there is one (SITL): the bounds are to hold on
         // the robot, not only on what its sensors say.
         let s = &out.telemetry.states;
@@ -238,18 +246,24 @@ impl RunStats {
         });
     }
 
-    /// The last TRACK period, measured (after the run: it takes a while).
-    pub fn tracking(&mut self, core: &Core) -> Option<TrackingReport> {
-        if !self.track_samples.is_empty() {
-            self.last_track = Some((
-                core.reference(),
-                core.track_origin(),
-                std::mem::take(&mut self.track_samples),
-            ));
+    /// Keeps the current reference's samples for [`RunStats::tracking`].
+    fn close_track_segment(&mut self) {
+        if let Some((reference, origin)) = self.track_reference.take()
+            && !self.track_samples.is_empty()
+        {
+            let samples = std::mem::take(&mut self.track_samples);
+            self.track_segments.push((reference, origin, samples));
         }
-        self.last_track
-            .take()
+    }
+
+    /// Each reference TRACK followed, in order, measured against it (after the run: it takes a
+    /// while).
+    pub fn tracking(&mut self) -> Vec<TrackingReport> {
+        self.close_track_segment();
+        self.track_segments
+            .drain(..)
             .map(|(reference, origin, samples)| measure(&reference, origin, &samples))
+            .collect()
     }
 
     /// Writes the QPs kept for `--export-qps`.
