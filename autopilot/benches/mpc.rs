@@ -1,4 +1,4 @@
-//! One MPC solve (horizon 40, the paper's weights and bounds) on the default plant's LQR loop:
+//! One MPC solve (horizon 40, the default weights and bounds) on the default plant's LQR loop:
 //! an unconstrained one (a 20 cm step ahead), and one whose bounds are active (1 m ahead, moving)
 //! solved by the least-distance dual (the first constrained solver), by the Goldfarb-Idnani
 //! method (the second) and by clarabel (the fallback).
@@ -15,7 +15,10 @@ fn bench(c: &mut Criterion) {
     let params = Params::default();
     let design = design_lqr(&model, ModelSource::Truth, &params, 0.005).unwrap();
     let mut mpc = DualModeMpc::new(&design, MpcSettings::new(&params), 0.005).unwrap();
-    let step: Vec<f64> = (1..=40).map(|k| (0.2 * k as f64 / 30.0).min(0.2)).collect();
+    // The paper's 20 cm smooth step over 3 s, starting 1 s ahead (as TRACK gives it).
+    let step: Vec<f64> = (1..=40)
+        .map(|k| 0.2 * autopilot::mpc::reference::smooth_step((k as f64 * 0.1 - 1.0) / 3.0))
+        .collect();
     let far = vec![1.0; 40];
     let z_rest = [0.0; 5];
     let z_moving = [0.0, 0.03, 0.12, 0.2, 300.0];
