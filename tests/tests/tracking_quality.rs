@@ -76,6 +76,20 @@ fn temp_file(name: &str, text: &str) -> PathBuf {
     path
 }
 
+/// Goal 1: at most 3 mm RMS and 8 mm at most off the path.
+fn assert_followed_to_millimetres(spec: &str, t: &TrackingReport) {
+    assert!(
+        t.rms_error_m <= 0.003,
+        "{spec}: rms cross-track {} m",
+        t.rms_error_m
+    );
+    assert!(
+        t.max_error_m <= 0.008,
+        "{spec}: max cross-track {} m",
+        t.max_error_m
+    );
+}
+
 fn assert_within_bounds(spec: &str, t: &TrackingReport) {
     assert!(
         t.max_plane_speed_mps <= 1.05 * SPEED_MAX,
@@ -108,16 +122,7 @@ fn paths_within_the_speed_bound_are_followed_to_3_mm_rms_and_8_mm_at_most() {
             report.slowed_references.is_empty(),
             "{spec}: slowed though within the bound"
         );
-        assert!(
-            t.rms_error_m <= 0.003,
-            "{spec}: rms cross-track {} m",
-            t.rms_error_m
-        );
-        assert!(
-            t.max_error_m <= 0.008,
-            "{spec}: max cross-track {} m",
-            t.max_error_m
-        );
+        assert_followed_to_millimetres(spec, t);
         assert_within_bounds(spec, t);
     }
 }
@@ -159,16 +164,7 @@ fn paths_faster_than_the_bound_are_slowed_along_the_same_path_and_say_so() {
             );
         } else {
             // Followed on its own path: as close as a path within the bound.
-            assert!(
-                t.rms_error_m <= 0.003,
-                "{spec}: rms cross-track {} m",
-                t.rms_error_m
-            );
-            assert!(
-                t.max_error_m <= 0.008,
-                "{spec}: max cross-track {} m",
-                t.max_error_m
-            );
+            assert_followed_to_millimetres(spec, t);
         }
         assert_within_bounds(spec, t);
     }
