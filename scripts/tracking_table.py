@@ -30,6 +30,8 @@ PATHS = [
     "figure-eight:1.0:40",
     "square:1.0:0.3",
     "circle:0.5:10",
+    "circle:0.1:5",
+    "figure-eight:0.1:5",
 ]
 
 
@@ -88,7 +90,11 @@ def main():
             note = "-"
             if slowed:
                 s = slowed[0]
-                note = (f"{s['factor']:.2f}x (asks {s['asked_mps']:.3f} m/s)" if s["factor"] > 1
+                by_speed = s["allowed_mps"] > 0 and \
+                    s["asked_mps"] / s["allowed_mps"] >= s["factor"] * (1 - 1e-12)
+                asks = (f"{s['asked_mps']:.3f} m/s" if by_speed
+                        else f"{s.get('asked_mps2', float('nan')):.3f} m/s^2")
+                note = (f"{s['factor']:.2f}x (asks {asks})" if s["factor"] > 1
                         else f"as given (asks {s['asked_mps']:.3f} m/s)")
             print(f"| `{spec}` | {t['rms_error_m'] * 1e3:.2f} mm | {t['max_error_m'] * 1e3:.2f} mm "
                   f"| {t.get('max_plane_speed_mps', float('nan')):.3f} m/s "

@@ -217,6 +217,10 @@ pub struct Slowed {
     /// What a path was slowed to (`MPC_REF_SPEED` times `MPC_SPEED_MAX`), or for one followed
     /// as given (`MPC_REF_SPEED = 0`) the bound the MPC holds it to, m/s.
     pub allowed_mps: f64,
+    /// The largest acceleration of either axis it asked for (circles and figure-eights), m/s^2.
+    pub asked_mps2: f64,
+    /// What a curve's acceleration is limited to (`MPC_REF_ACC`; 0: no limit), m/s^2.
+    pub allowed_mps2: f64,
     /// Every time of the path is this many times longer (1: followed as given).
     pub factor: f64,
 }
@@ -224,15 +228,39 @@ pub struct Slowed {
 impl Slowed {
     /// One line for an operator, short enough for one STATUSTEXT (50 characters).
     pub fn text(&self) -> String {
-        if self.factor > 1.0 {
+        // At most 50 characters whatever the numbers: each at most 5.
+        let short = |v: f64| {
+            if v < 9.9995 {
+                format!("{v:.3}")
+            } else if v < 99.995 {
+                format!("{v:.2}")
+            } else if v < 999.95 {
+                format!("{v:.1}")
+            } else {
+                format!("{v:.0e}")
+            }
+        };
+        if self.factor <= 1.0 {
             format!(
-                "path slowed {:.2}x: asks {:.3} m/s, bound {:.3}",
-                self.factor, self.asked_mps, self.allowed_mps
+                "path asks {} m/s: MPC holds it to {}",
+                short(self.asked_mps),
+                short(self.allowed_mps)
+            )
+        } else if self.allowed_mps > 0.0
+            && self.asked_mps / self.allowed_mps >= self.factor * (1.0 - 1e-12)
+        {
+            format!(
+                "path slowed {:.2}x: asks {} m/s, allows {}",
+                self.factor,
+                short(self.asked_mps),
+                short(self.allowed_mps)
             )
         } else {
             format!(
-                "path asks {:.3} m/s: MPC holds it to {:.3}",
-                self.asked_mps, self.allowed_mps
+                "path slowed {:.2}x: asks {} m/s^2, allows {}",
+                self.factor,
+                short(self.asked_mps2),
+                short(self.allowed_mps2)
             )
         }
     }

@@ -148,9 +148,9 @@ declare_params! {
     MPC_Q_Y = "MPC_Q_Y", "1/m^2", [0.0, 1.0e12], 1.0e7, "MPC weight on the position error (the paper's 1e3 per cm^2).";
     MPC_R = "MPC_R", "(steps/s)^-2", [1.0e-9, 1.0e9], 0.01, "MPC weight on its input (the paper's 0.3 weighs the input itself: see MPC_R_REF).";
     MPC_TILT_MAX = "MPC_TILT_MAX", "deg", [0.1, 20.0], 3.0, "MPC bound on |tilt| (softened).";
-    MPC_SPEED_MAX = "MPC_SPEED_MAX", "m/s", [0.01, 2.0], 0.15, "MPC bound on |ball speed| (softened).";
+    MPC_SPEED_MAX = "MPC_SPEED_MAX", "m/s", [0.01, 2.0], 0.15, "MPC bound on the ball speed of each axis (softened).";
     MPC_RATE_MAX = "MPC_RATE_MAX", "deg/s", [1.0, 500.0], 25.0, "MPC bound on |tilt rate| (softened).";
-    MPC_U_MAX = "MPC_U_MAX", "steps/s", [1.0, 1.0e5], 1000.0, "MPC bound on |u_mpc|.";
+    MPC_U_MAX = "MPC_U_MAX", "steps/s", [1.0, 1.0e5], 1000.0, "MPC bound on |u_mpc - c_ff|, the input's departure from the one that holds the reference (|u_mpc| with MPC_R_REF = 0).";
     MPC_SOFT = "MPC_SOFT", "1", [1.0, 1.0e12], 1.0e8, "Penalty on violating a softened MPC bound.";
     MPC_AS_ITER = "MPC_AS_ITER", "steps", [1.0, 10000.0], 140.0, "Active-set budget per MPC solve (constraints added or dropped; ~1 ms here) before clarabel takes over.";
     MPC_LPF_HZ = "MPC_LPF_HZ", "Hz", [0.05, 50.0], 1.0, "Butterworth cutoff on the MPC input.";
@@ -162,6 +162,7 @@ declare_params! {
     EST_ACC_SD = "EST_ACC_SD", "m/s^2", [1.0e-6, 100.0], 0.05, "State estimator: the ball's acceleration the model does not explain.";
     EST_ALPHA_SD = "EST_ALPHA_SD", "rad/s^2", [1.0e-6, 1000.0], 0.5, "State estimator: the tilt's angular acceleration the model does not explain.";
     MPC_REF_SPEED = "MPC_REF_SPEED", "1", [0.0, 1.0], 0.9, "A reference asking either axis for more than this fraction of MPC_SPEED_MAX is slowed along its path to it (0: followed as given, the paper's; the MPC's bounds then hold it back).";
+    MPC_REF_ACC = "MPC_REF_ACC", "m/s^2", [0.0, 10.0], 0.1, "A circle or figure-eight asking either axis for more acceleration than this is slowed to it (its centripetal acceleration leans the body and takes the ball off the path); 0: no limit.";
     MPC_R_REF = "MPC_R_REF", "bool", [0.0, 1.0], 1.0, "MPC_R weighs the MPC input's departure from the one that holds the reference (0: the input itself, the paper's).";
     // Arming and failsafes.
     ARM_TILT_DEG = "ARM_TILT_DEG", "deg", [0.5, 20.0], 5.0, "Arming needs both tilts below this.";

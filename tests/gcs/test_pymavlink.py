@@ -309,7 +309,7 @@ def test_a_mission_faster_than_the_speed_bound_is_slowed_and_says_so(tracking_ve
     text = v.statustext_matching(lambda t: t.startswith("path slowed"), 5.0,
                                  "STATUSTEXT saying the path was slowed", since=t0)
     # 0.4 m/s asked of an axis, 0.9 * MPC_SPEED_MAX = 0.135 allowed: 2.96 times slower.
-    assert text == "path slowed 2.96x: asks 0.400 m/s, bound 0.135", text
+    assert text == "path slowed 2.96x: asks 0.400 m/s, allows 0.135", text
     v.heartbeat(5.0, cond=lambda m: m.custom_mode == TRACK and armed(m),
                 what="HEARTBEAT showing TRACK after MISSION_START")
     v.disarm()

@@ -1,7 +1,7 @@
 //! Issue 13's tracking table, re-measured: `ballbot sitl --track SPEC --seed 4` on the default
 //! plant, the model identified in the same run. Paths within the speed bound are followed to
 //! millimetres; paths faster than it are slowed along the same path and say so; and in the stress
-//! cases the plant's own ball speed and tilt stay within the MPC's bounds. (`scripts/tracking_table.sh`
+//! cases the plant's own ball speed and tilt stay within the MPC's bounds. (`scripts/tracking_table.py`
 //! prints the same table from the release binary.)
 
 use std::path::PathBuf;
@@ -171,9 +171,36 @@ fn paths_faster_than_the_bound_are_slowed_along_the_same_path_and_say_so() {
 }
 
 #[test]
+fn tight_curves_within_the_speed_bound_are_slowed_to_the_acceleration_bound() {
+    // 0.126 m/s, within the speed bound, but 0.158 and 0.316 m/s^2 of centripetal acceleration
+    // (3.4 and 4.6 mm RMS off the path when followed as given).
+    let results = run_all(vec![
+        ("circle:0.1:5", None, None),
+        ("figure-eight:0.1:5", None, None),
+    ]);
+    let w = 2.0 * std::f64::consts::PI / 5.0;
+    for ((spec, t, report), asked) in results.iter().zip([0.1 * w * w, 0.2 * w * w]) {
+        let slowed = report
+            .slowed_references
+            .first()
+            .unwrap_or_else(|| panic!("{spec}: no report entry"));
+        assert!(
+            (slowed.asked_mps2 - asked).abs() < 1e-9,
+            "{spec}: {slowed:?}"
+        );
+        assert!(
+            (slowed.factor - (asked / 0.1).sqrt()).abs() < 1e-9,
+            "{spec}: {slowed:?}"
+        );
+        assert_followed_to_millimetres(spec, t);
+        assert_within_bounds(spec, t);
+    }
+}
+
+#[test]
 fn the_bounds_hold_on_the_plant_in_the_stress_cases() {
-    // Nothing slowed (MPC_REF_SPEED = 0): the MPC's bounds alone hold the ball back.
-    let as_given = temp_file("as-given.toml", "MPC_REF_SPEED = 0\n");
+    // Nothing slowed (MPC_REF_SPEED = MPC_REF_ACC = 0): the MPC's bounds alone hold the ball back.
+    let as_given = temp_file("as-given.toml", "MPC_REF_SPEED = 0\nMPC_REF_ACC = 0\n");
     let plant = std::fs::read_to_string(
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../hal/plants/default.toml"),
     )

@@ -72,6 +72,14 @@ impl Butterworth2 {
         (self.b, self.a)
     }
 
+    /// The same filter with the memory `[x_1, x_2, y_1, y_2]` (a cutoff changed on a running
+    /// filter: its output goes on from where it was).
+    pub fn with_memory(mut self, memory: [f64; 4]) -> Self {
+        self.x = [memory[0], memory[1]];
+        self.y = [memory[2], memory[3]];
+        self
+    }
+
     /// Its memory `[x_1, x_2, y_1, y_2]` (the last two inputs and outputs).
     pub fn memory(&self) -> [f64; 4] {
         [self.x[0], self.x[1], self.y[0], self.y[1]]

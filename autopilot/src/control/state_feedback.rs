@@ -16,9 +16,10 @@ pub struct StateFeedback {
 }
 
 impl StateFeedback {
-    /// Forgets the previous command.
+    /// Starts afresh (a mode entered). The delay state stays what was last sent: a mode change
+    /// does not change the command the motors are running.
     pub fn reset(&mut self) {
-        *self = Self::default();
+        self.status = StateFeedbackStatus::default();
     }
 
     /// One step on the state error; `k[4]` weighs the previous command (zero for a design

@@ -567,7 +567,8 @@ impl Core {
     }
 
     /// `reference`, or the same path slowed so that no axis asks more than `MPC_REF_SPEED` times
-    /// `MPC_SPEED_MAX` (an event says so); refused when that would make it over 50 times slower.
+    /// `MPC_SPEED_MAX`, nor a curve more than `MPC_REF_ACC` of acceleration (an event says so);
+    /// refused when that would make it over 50 times slower.
     /// With `MPC_REF_SPEED = 0` a reference is kept as it is; past `MPC_SPEED_MAX` the event
     /// says that the MPC's bounds hold it back.
     fn within_speed_bound(
@@ -577,38 +578,43 @@ impl Core {
     ) -> Result<Reference, Outcome> {
         let bound = self.params.get(P::MPC_SPEED_MAX);
         let fraction = self.params.get(P::MPC_REF_SPEED);
+        let acceleration_max = self.params.get(P::MPC_REF_ACC);
         let asked = reference.peak_plane_speed();
-        if fraction <= 0.0 {
-            // Followed as given (the paper's): the MPC's bounds hold the ball back, and a
-            // reference beyond them says so.
-            if asked > bound {
-                events.push(Event::ReferenceSlowed(Slowed {
-                    asked_mps: asked,
-                    allowed_mps: bound,
-                    factor: 1.0,
-                }));
+        let asked_acceleration = reference.peak_plane_acceleration();
+        let allowed = fraction * bound;
+        // Slowed f times, a reference's speeds are divided by f and its accelerations by f^2.
+        let by_speed = if fraction > 0.0 { asked / allowed } else { 0.0 };
+        let by_acceleration = if acceleration_max > 0.0 {
+            (asked_acceleration / acceleration_max).sqrt()
+        } else {
+            0.0
+        };
+        let factor = by_speed.max(by_acceleration);
+        let slowed = Slowed {
+            asked_mps: asked,
+            allowed_mps: if fraction > 0.0 { allowed } else { bound },
+            asked_mps2: asked_acceleration,
+            allowed_mps2: acceleration_max,
+            factor: factor.max(1.0),
+        };
+        if factor <= 1.0 {
+            // Followed as given. With MPC_REF_SPEED = 0 (the paper's) the MPC's bounds hold the
+            // ball back, and a reference beyond them says so.
+            if fraction <= 0.0 && asked > bound {
+                events.push(Event::ReferenceSlowed(slowed));
             }
             return Ok(reference);
         }
-        let allowed = fraction * bound;
-        if asked <= allowed {
-            return Ok(reference);
-        }
-        let factor = asked / allowed;
         if factor > MAX_SLOWING {
             return Err(Outcome::Denied(
-                "the reference is over 50 times faster than the MPC's speed bound allows",
+                "the reference would have to be slowed over 50 times for the MPC's bounds",
             ));
         }
-        let slowed = reference
+        let slowed_reference = reference
             .slowed(factor)
-            .map_err(|_| Outcome::Denied("the reference cannot be slowed to the speed bound"))?;
-        events.push(Event::ReferenceSlowed(Slowed {
-            asked_mps: asked,
-            allowed_mps: allowed,
-            factor,
-        }));
-        Ok(slowed)
+            .map_err(|_| Outcome::Denied("the reference cannot be slowed to the MPC's bounds"))?;
+        events.push(Event::ReferenceSlowed(slowed));
+        Ok(slowed_reference)
     }
 
     /// The multisine excitation IDENTIFY starts at `start_us` with the current parameters.

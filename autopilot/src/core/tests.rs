@@ -313,6 +313,75 @@ fn a_reference_outside_track_is_not_now() {
     assert!(matches!(outcome, Outcome::NotNow(_)), "{outcome:?}");
 }
 
+#[test]
+fn a_reference_too_fast_for_the_bounds_is_slowed_or_refused_and_says_so() {
+    // GIVEN a core in TRACK (MPC_SPEED_MAX 0.15, MPC_REF_SPEED 0.9, MPC_REF_ACC 0.1)
+    let mut rig = Rig::new().with_model().armed_in(Mode::Track);
+    let circle = |radius, period| Reference::Circle {
+        from: [0.0; 2],
+        radius,
+        period,
+        start: 10.0,
+    };
+    let slowed = |out: &TickOutput| {
+        out.events.iter().find_map(|e| match e {
+            Event::ReferenceSlowed(s) => Some(*s),
+            _ => None,
+        })
+    };
+    // WHEN a circle asks 0.314 m/s of an axis
+    let (out, outcomes) = rig.tick(&[Command::SetReference(circle(0.5, 10.0))]);
+    // THEN it is followed 0.314 / 0.135 times slower, with the event
+    assert_eq!(outcomes, [Outcome::Accepted]);
+    let s = slowed(&out).expect("the event");
+    let factor = std::f64::consts::PI * 0.1 / 0.135;
+    assert!((s.factor - factor).abs() < 1e-9, "{s:?}");
+    assert_eq!(
+        rig.core.reference(),
+        circle(0.5, 10.0).slowed(factor).unwrap()
+    );
+    assert_eq!(s.text(), "path slowed 2.33x: asks 0.314 m/s, allows 0.135");
+    // WHEN one would have to be slowed more than 50 times
+    let outcome = rig.send(Command::SetReference(circle(50.0, 0.5)));
+    // THEN it is refused with the reason, and the slowed circle goes on
+    assert_eq!(
+        outcome,
+        Outcome::Denied("the reference would have to be slowed over 50 times for the MPC's bounds")
+    );
+    assert_eq!(
+        rig.core.reference(),
+        circle(0.5, 10.0).slowed(factor).unwrap()
+    );
+    // WHEN references are followed as given (the paper's) and one is too fast
+    assert_eq!(
+        rig.send(Command::SetParam(P::MPC_REF_SPEED, 0.0)),
+        Outcome::Accepted
+    );
+    assert_eq!(
+        rig.send(Command::SetParam(P::MPC_REF_ACC, 0.0)),
+        Outcome::Accepted
+    );
+    let (out, _) = rig.tick(&[Command::SetReference(circle(50.0, 0.5))]);
+    // THEN it is kept as given and the event says the bound holds it back, in one STATUSTEXT
+    assert_eq!(rig.core.reference(), circle(50.0, 0.5));
+    let s = slowed(&out).expect("the event");
+    assert_eq!(s.factor, 1.0);
+    assert_eq!(s.text(), "path asks 628.3 m/s: MPC holds it to 0.150");
+    for (asked, factor) in [(1.5e8, 1.0), (1.5e8, 49.99), (99.99, 12.5)] {
+        for allowed in [0.01, 9.9999, 10.0] {
+            let t = crate::mode::Slowed {
+                asked_mps: asked,
+                asked_mps2: asked,
+                allowed_mps: allowed,
+                allowed_mps2: allowed,
+                factor,
+            }
+            .text();
+            assert!(t.len() <= 50, "{t}: {} characters", t.len());
+        }
+    }
+}
+
 // Parameters.
 
 #[test]

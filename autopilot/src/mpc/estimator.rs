@@ -5,9 +5,9 @@
 //! inch and 200 Hz one count is 12.7 mm/s, so the speed the LQR sees is quantised that coarsely
 //! (about 4 mm/s of noise). Through the LQR's gains it reaches the predictor's first state and
 //! misses the 0.1 s prediction by about 1 mm (docs/tracking.md). The filter takes the speed from
-//! the position (resolved to 0.06 mm) and the model instead. The LQR itself still sees the
-//! measured state, as in the paper; only the MPC's prediction starts from the estimate
-//! (`MPC_EST`).
+//! the position (resolved to 0.06 mm) and the model instead. With `MPC_EST = 2` (the default)
+//! the MPC predicts from the estimate and in TRACK the LQR acts on it too; with 1 only the MPC;
+//! with 0 neither (the paper's).
 
 use nalgebra::{SMatrix, SVector};
 
@@ -16,6 +16,9 @@ use crate::model::{M4, PlanarModel, V4};
 /// Measurements: position, tilt, tilt rate.
 type Measured = SVector<f64, 3>;
 type Gain = SMatrix<f64, 4, 3>;
+
+/// Doublings before the covariance's recursion counts as not converging.
+const DOUBLINGS: usize = 80;
 
 /// The noise the filter is designed for (standard deviations).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -78,25 +81,31 @@ impl StateEstimator {
             (noise.acceleration[0] * ts).powi(2),
             (noise.acceleration[1] * ts).powi(2),
         ));
-        // The a-priori covariance: P <- A (P - P C' S^-1 C P) A' + Q, S = C P C' + R.
-        let mut p = q + M4::identity() * 1e-6;
-        let mut gain = Gain::zeros();
+        // The a-priori covariance solves P = A P A' - A P C' (C P C' + R)^-1 C P A' + Q, the
+        // LQR's Riccati equation of the dual system (A', C'): solved as the LQR's is, by the
+        // structure-preserving doubling algorithm (quadratic convergence; a few dozen steps
+        // whatever the noise levels, so a redesign between ticks stays short).
+        let r_inv = r.try_inverse().ok_or(EstimatorError::NoConvergence)?;
+        let ident = M4::identity();
+        let mut ak = d.a.transpose();
+        let mut gk = c.transpose() * r_inv * c;
+        let mut hk = q;
         let mut settled = false;
-        for _ in 0..100_000 {
-            let s = c * p * c.transpose() + r;
-            let Some(s_inv) = s.try_inverse() else {
-                return Err(EstimatorError::NoConvergence);
-            };
-            gain = p * c.transpose() * s_inv;
-            let posterior = p - gain * c * p;
-            let next = d.a * posterior * d.a.transpose() + q;
-            let next = (next + next.transpose()) * 0.5;
-            if !next.iter().all(|v| v.is_finite()) {
+        for _ in 0..DOUBLINGS {
+            let w_inv = (ident + gk * hk)
+                .try_inverse()
+                .ok_or(EstimatorError::NoConvergence)?;
+            let a_w = ak * w_inv;
+            let g_next = gk + a_w * gk * ak.transpose();
+            let h_next = hk + ak.transpose() * hk * w_inv * ak;
+            let change = (h_next - hk).norm() / h_next.norm().max(1e-300);
+            ak = a_w * ak;
+            gk = (g_next + g_next.transpose()) * 0.5;
+            hk = (h_next + h_next.transpose()) * 0.5;
+            if !hk.iter().all(|v| v.is_finite()) {
                 return Err(EstimatorError::NoConvergence);
             }
-            let change = (next - p).norm() / next.norm().max(1e-300);
-            p = next;
-            if change < 1e-12 {
+            if change < 1e-13 {
                 settled = true;
                 break;
             }
@@ -104,6 +113,9 @@ impl StateEstimator {
         if !settled {
             return Err(EstimatorError::NoConvergence);
         }
+        let p = hk;
+        let s = c * p * c.transpose() + r;
+        let gain = p * c.transpose() * s.try_inverse().ok_or(EstimatorError::NoConvergence)?;
         Ok(Self {
             a: d.a,
             b: d.b,
@@ -153,6 +165,25 @@ mod tests {
             tilt: 0.05f64.to_radians(),
             tilt_rate: 0.2f64.to_radians(),
             acceleration: [0.05, 0.5],
+        }
+    }
+
+    #[test]
+    fn the_gain_is_designed_at_every_noise_level_the_parameters_allow() {
+        // The corners of the EST_* ranges (and the defaults): the doubling converges.
+        let lin = Plant::new(PlantParams::default(), 0).linearize();
+        let model = PlanarModel::from_ab(&lin.a, &lin.b);
+        for acceleration in [[1e-6, 1e-6], [0.05, 0.5], [100.0, 1000.0]] {
+            for (tilt, rate) in [(1e-4f64, 1e-4f64), (0.05, 0.2), (10.0, 100.0)] {
+                let n = EstimatorNoise {
+                    position: 2e-5,
+                    tilt: tilt.to_radians(),
+                    tilt_rate: rate.to_radians(),
+                    acceleration,
+                };
+                let est = StateEstimator::new(&model, 0.005, &n);
+                assert!(est.is_ok(), "{n:?}: {est:?}");
+            }
         }
     }
 

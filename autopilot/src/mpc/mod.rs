@@ -749,7 +749,7 @@ impl DualModeMpc {
 
     /// The positions the last solve (of kind `kind`) predicts over the horizon,
     /// relative to the position the LQR holds: `out[k]` for step `k + 1`, the predictor
-    /// stepped forward (`z <- A_m z + B_m u_k`, O(25 N), the same as `Gamma_p z0 + Theta_p U`);
+    /// stepped forward (`z <- A_m z + B_m u_k`, O(81 N), the same as `Gamma_p z0 + Theta_p U`);
     /// the entries past the horizon are left alone. Allocation-free.
     pub fn predicted_positions(&self, kind: SolveKind, out: &mut [f32]) {
         let n = self.settings.horizon.min(out.len());

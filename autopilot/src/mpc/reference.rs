@@ -193,6 +193,17 @@ impl Reference {
         }
     }
 
+    /// The largest acceleration of either axis of a curve, m/s^2 (a circle: `R w^2`; a
+    /// figure-eight: `2 S w^2`, its y axis at twice the frequency). Steps and waypoint legs are
+    /// straight: their acceleration is along the path and takes nothing off it (0 here).
+    pub fn peak_plane_acceleration(&self) -> f64 {
+        match *self {
+            Reference::Circle { radius, period, .. } => radius * (2.0 * PI / period).powi(2),
+            Reference::FigureEight { size, period, .. } => 2.0 * size * (2.0 * PI / period).powi(2),
+            Reference::Hold { .. } | Reference::SmoothStep { .. } | Reference::Waypoints(_) => 0.0,
+        }
+    }
+
     /// The same path `factor` times slower (`factor >= 1`), from the same start: the same
     /// geometry, every speed divided by `factor` (a waypoint path's dwells kept).
     ///
@@ -335,6 +346,27 @@ mod tests {
             };
             let peak = r.peak_plane_speed();
             assert!((measured(&r) - peak).abs() < 1e-3 * peak, "{r:?}: {peak}");
+            if matches!(r, Reference::Circle { .. } | Reference::FigureEight { .. }) {
+                // The exact peak acceleration is the largest second difference.
+                let dt = 1e-3;
+                let steps = ((r.end() - r.start()) / dt) as usize;
+                let second = (1..steps)
+                    .map(|k| {
+                        let t = r.start() + k as f64 * dt;
+                        let (a, b, c) = (r.at(t - dt), r.at(t), r.at(t + dt));
+                        (0..2)
+                            .map(|i| ((a[i] - 2.0 * b[i] + c[i]) / (dt * dt)).abs())
+                            .fold(0.0, f64::max)
+                    })
+                    .fold(0.0, f64::max);
+                let acc = r.peak_plane_acceleration();
+                assert!(
+                    (second - acc).abs() < 1e-3 * acc,
+                    "{r:?}: {second} vs {acc}"
+                );
+                let slow = r.slowed(2.5).unwrap();
+                assert!((slow.peak_plane_acceleration() - acc / 6.25).abs() < 1e-12);
+            }
             let slow = r.slowed(2.5).unwrap();
             assert!((slow.peak_plane_speed() - peak / 2.5).abs() < 1e-9 * peak);
             assert!(

@@ -62,6 +62,8 @@ pub struct Tracker {
     raw: [f64; 2],
     filtered: [f64; 2],
     filters: [Butterworth2; 2],
+    /// The rate the low-pass runs at, Hz.
+    rate_hz: f64,
     tick: u64,
     horizon_refs: [Vec<f64>; 2],
     last: [Option<MpcStep>; 2],
@@ -77,6 +79,7 @@ impl Default for Tracker {
             raw: [0.0; 2],
             filtered: [0.0; 2],
             filters: [Butterworth2::new(1.0, 200.0); 2],
+            rate_hz: 200.0,
             tick: 0,
             horizon_refs: [Vec::new(), Vec::new()],
             last: [None, None],
@@ -90,6 +93,11 @@ impl Tracker {
     pub fn set_mpc(&mut self, i: usize, mpc: Option<DualModeMpc>) {
         if let Some(m) = &mpc {
             self.horizon_refs[i] = vec![0.0; m.settings().horizon];
+            // The predictor models the low-pass at the MPC's cutoff (MPC_LPF_HZ changed in
+            // TRACK): the running filter takes it, its output going on from where it was.
+            let memory = self.filters[i].memory();
+            self.filters[i] =
+                Butterworth2::new(m.settings().lowpass_hz, self.rate_hz).with_memory(memory);
         }
         self.mpc[i] = mpc.map(Box::new);
     }
@@ -141,6 +149,7 @@ impl Tracker {
         self.raw = [0.0; 2];
         self.filtered = [0.0; 2];
         self.filters = [Butterworth2::new(cutoff_hz, rate_hz); 2];
+        self.rate_hz = rate_hz;
         self.tick = 0;
     }
 

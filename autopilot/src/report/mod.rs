@@ -138,6 +138,10 @@ pub struct SlowedReport {
     pub asked_mps: f64,
     /// What it was slowed to, m/s.
     pub allowed_mps: f64,
+    /// The largest acceleration of either axis it asked for (curves), m/s^2.
+    pub asked_mps2: f64,
+    /// What a curve's acceleration is limited to, m/s^2.
+    pub allowed_mps2: f64,
     /// How many times slower it was followed.
     pub factor: f64,
 }
@@ -307,6 +311,8 @@ impl Report {
                     t: *t,
                     asked_mps: s.asked_mps,
                     allowed_mps: s.allowed_mps,
+                    asked_mps2: s.asked_mps2,
+                    allowed_mps2: s.allowed_mps2,
                     factor: s.factor,
                 })
                 .collect(),
@@ -459,6 +465,12 @@ impl Report {
                      the MPC allows {:.3} m/s\n",
                     s.t, s.factor, s.asked_mps, s.allowed_mps
                 ));
+                if s.allowed_mps2 > 0.0 && s.asked_mps2 > s.allowed_mps2 {
+                    out.push_str(&format!(
+                        "    and {:.3} m/s^2 of acceleration, a curve is allowed {:.3} m/s^2\n",
+                        s.asked_mps2, s.allowed_mps2
+                    ));
+                }
             } else {
                 out.push_str(&format!(
                     "  at {:.2} s the reference asks {:.3} m/s of an axis: followed as given, \

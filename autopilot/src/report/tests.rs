@@ -71,6 +71,8 @@ fn summary() -> RunSummary {
             crate::mode::Slowed {
                 asked_mps: 0.3,
                 allowed_mps: 0.135,
+                asked_mps2: 0.0,
+                allowed_mps2: 0.1,
                 factor: 0.3 / 0.135,
             },
         )],
@@ -218,7 +220,9 @@ const KEYS: &[&str] = &[
     "sim_seconds",
     "slowed_references",
     "slowed_references[].allowed_mps",
+    "slowed_references[].allowed_mps2",
     "slowed_references[].asked_mps",
+    "slowed_references[].asked_mps2",
     "slowed_references[].factor",
     "slowed_references[].t",
     "thread_failures",

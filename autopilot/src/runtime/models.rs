@@ -10,7 +10,8 @@ use crate::model::PlanarModel;
 /// Designs the LQR and the MPC of a plane on a model and installs them.
 ///
 /// # Errors
-/// The LQR's error; an MPC that cannot be built is logged and left out (TRACK then refuses).
+/// The LQR's error. An MPC that cannot be built is logged: a plane that had an LQR and an MPC
+/// keeps both, one that had none is left without an MPC (TRACK then refuses).
 pub fn design_plane(
     core: &mut Core,
     plane: Plane,
@@ -19,12 +20,20 @@ pub fn design_plane(
 ) -> Result<(), crate::lqr::LqrError> {
     let ts = core.params().loop_period();
     let design = design_lqr(model, source, core.params(), ts)?;
-    core.set_lqr(plane, Some(design));
     let settings = crate::mpc::MpcSettings::new(core.params());
     match crate::mpc::DualModeMpc::new(&design, settings, ts) {
-        Ok(mpc) => core.set_mpc(plane, Some(mpc)),
+        Ok(mpc) => {
+            core.set_lqr(plane, Some(design));
+            core.set_mpc(plane, Some(mpc));
+        }
+        // A plane that has an LQR and an MPC keeps both (a redesign that cannot be built, say
+        // mid-TRACK, must not take the MPC input away; the MPC predicts the LQR it was built on).
+        Err(e) if core.lqr(plane).is_some() && core.mpc(plane).is_some() => {
+            tracing::error!(plane = plane.name(), error = %e, "cannot build the MPC; keeping the LQR and the MPC designed before");
+        }
         Err(e) => {
             tracing::error!(plane = plane.name(), error = %e, "cannot build the MPC");
+            core.set_lqr(plane, Some(design));
             core.set_mpc(plane, None);
         }
     }
