@@ -175,6 +175,7 @@ declare_params! {
     FS_CLK_ACT = "FS_CLK_ACT", "enum", [0.0, 2.0], 1.0, "Board clock fault action while armed: 0 report only, 1 hold (LQR if a model is accepted, else BALANCE), 2 disarm.";
     // Missions and gotos from a ground station.
     MIS_SPEED = "MIS_SPEED", "m/s", [0.01, 2.0], 0.1, "Speed of mission legs and gotos (until a DO_CHANGE_SPEED).";
+    MIS_ACC = "MIS_ACC", "m/s^2", [0.01, 5.0], 0.25, "Acceleration of waypoint legs (missions, gotos, paths): each starts and ends at rest, speeding up and slowing down at it (0.25: about 1.5 deg of lean).";
     MIS_ACC_RAD = "MIS_ACC_RAD", "m", [0.005, 5.0], 0.05, "A waypoint counts as reached within this distance (NAV_WAYPOINT param2 overrides it).";
     MIS_OPS = "MIS_OPS", "ops", [1000.0, 1.0e9], 1.0e6, "Mission scripts: operations between two vehicle calls that wait (vehicle time stands still meanwhile).";
     MIS_CALL_DEPTH = "MIS_CALL_DEPTH", "calls", [4.0, 256.0], 32.0, "Mission scripts: nested function calls.";

@@ -513,8 +513,12 @@ impl Core {
                 if let Some(problem) = reference.problem() {
                     return Err(Outcome::Denied(problem));
                 }
-                let reference = self.within_speed_bound(reference, events)?;
+                let (reference, slowed) =
+                    self.within_speed_bound(self.with_leg_acceleration(reference))?;
                 self.tracking.set_reference(reference);
+                if let Some(slowed) = slowed {
+                    events.push(Event::ReferenceSlowed(slowed));
+                }
             }
             Command::FlyPath(path) => {
                 // TRACK measures its reference from where it started; a path in the local frame
@@ -537,11 +541,16 @@ impl Core {
                 if self.mode != Mode::Track {
                     self.can_enter(Mode::Track)?;
                 }
-                let reference = self.within_speed_bound(Reference::Waypoints(relative), events)?;
+                let (reference, slowed) = self.within_speed_bound(
+                    self.with_leg_acceleration(Reference::Waypoints(relative)),
+                )?;
                 if self.mode != Mode::Track {
                     self.set_mode(Mode::Track, events);
                 }
                 self.tracking.set_reference(reference);
+                if let Some(slowed) = slowed {
+                    events.push(Event::ReferenceSlowed(slowed));
+                }
             }
             Command::SetPositionRef(plane, pos) => {
                 if !pos.is_finite() {
@@ -567,15 +576,15 @@ impl Core {
     }
 
     /// `reference`, or the same path slowed so that no axis asks more than `MPC_REF_SPEED` times
-    /// `MPC_SPEED_MAX`, nor a curve more than `MPC_REF_ACC` of acceleration (an event says so);
-    /// refused when that would make it over 50 times slower.
+    /// `MPC_SPEED_MAX`, nor a curve more than `MPC_REF_ACC` of acceleration, with what to say
+    /// about it (the caller's event, after any mode change); refused when that would make it
+    /// over 50 times slower.
     /// With `MPC_REF_SPEED = 0` a reference is kept as it is; past `MPC_SPEED_MAX` the event
     /// says that the MPC's bounds hold it back.
     fn within_speed_bound(
         &self,
         reference: Reference,
-        events: &mut Events,
-    ) -> Result<Reference, Outcome> {
+    ) -> Result<(Reference, Option<Slowed>), Outcome> {
         let bound = self.params.get(P::MPC_SPEED_MAX);
         let fraction = self.params.get(P::MPC_REF_SPEED);
         let acceleration_max = self.params.get(P::MPC_REF_ACC);
@@ -600,10 +609,8 @@ impl Core {
         if factor <= 1.0 {
             // Followed as given. With MPC_REF_SPEED = 0 (the paper's) the MPC's bounds hold the
             // ball back, and a reference beyond them says so.
-            if fraction <= 0.0 && asked > bound {
-                events.push(Event::ReferenceSlowed(slowed));
-            }
-            return Ok(reference);
+            let announced = fraction <= 0.0 && asked > bound;
+            return Ok((reference, announced.then_some(slowed)));
         }
         if factor > MAX_SLOWING {
             return Err(Outcome::Denied(
@@ -613,8 +620,17 @@ impl Core {
         let slowed_reference = reference
             .slowed(factor)
             .map_err(|_| Outcome::Denied("the reference cannot be slowed to the MPC's bounds"))?;
-        events.push(Event::ReferenceSlowed(slowed));
-        Ok(slowed_reference)
+        Ok((slowed_reference, Some(slowed)))
+    }
+
+    /// A waypoint path's legs at `MIS_ACC` (other references as they are).
+    fn with_leg_acceleration(&self, reference: Reference) -> Reference {
+        match reference {
+            Reference::Waypoints(path) => {
+                Reference::Waypoints(path.with_acceleration(self.params.get(P::MIS_ACC)))
+            }
+            other => other,
+        }
     }
 
     /// The multisine excitation IDENTIFY starts at `start_us` with the current parameters.

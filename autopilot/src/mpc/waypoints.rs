@@ -8,8 +8,8 @@
 /// Waypoints a path can hold.
 pub const MAX_WAYPOINTS: usize = 32;
 
-/// How fast a leg speeds up and slows down, m/s^2: about 1.5 deg of lean, half the MPC's
-/// default tilt bound.
+/// How fast a leg speeds up and slows down unless told otherwise, m/s^2: about 1.5 deg of lean,
+/// half the MPC's default tilt bound (the core gives every path `MIS_ACC`).
 pub const LEG_ACCELERATION: f64 = 0.25;
 
 /// Why a path was refused.
