@@ -311,11 +311,9 @@ fn spread_and_ratio(runs: &[Run], truth: &[f64; 8]) -> [(f64, f64); 8] {
 }
 
 /// Over 20 seeds of the paper's experiment: the default method (the excited lines) spreads
-/// each p by at most 1.5 % of its value at no more than 3.2 deg of tilt; the predicted standard
-/// deviation of the simulation-error fit is its spread within a factor of 1.5 (the issue's
-/// honest check); the lines' prediction is never optimistic (spread at most 1.5 times it) and
-/// at most twice too pessimistic (on these seeds it is 1.3 to 1.8 times the spread for p1, p4,
-/// p7: docs/identification.md).
+/// each p by at most 1.5 % of its value at no more than 3.2 deg of tilt, and the predicted
+/// standard deviation of each method is its spread within a factor of 1.5 (the honest
+/// check; docs/identification.md gives the same over seeds 21-40 and 1-200).
 #[test]
 fn over_20_seeds_the_spread_of_each_p_is_within_1_5_percent_and_its_sd_is_honest() {
     let truth = Plant::new(PlantParams::default(), 1)
@@ -343,7 +341,7 @@ fn over_20_seeds_the_spread_of_each_p_is_within_1_5_percent_and_its_sd_is_honest
                 i + 1
             ));
         }
-        if !(0.5..=1.5).contains(&ratio) {
+        if !(1.0 / 1.5..=1.5).contains(&ratio) {
             bad.push(format!("p{}: lines observed / predicted {ratio:.2}", i + 1));
         }
     }

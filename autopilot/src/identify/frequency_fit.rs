@@ -7,8 +7,9 @@
 //!
 //! A periodic excitation in periodic steady state puts all of the model's information on its
 //! lines, so this fit uses the same information as the simulation-error fit, at a cost that
-//! does not grow with the record (five complex 8x8 solves per evaluation). The same residuals
-//! give the estimate's covariance ([`covariance`]).
+//! does not grow with the record (five complex 8x8 solves per evaluation). The lines are fitted
+//! with the leakage of the record's transient removed ([`LineData`]); the same residuals give
+//! the estimate's covariance ([`covariance`]).
 
 use nalgebra::{DMatrix, Matrix3, SMatrix};
 
@@ -58,11 +59,9 @@ impl LoopContext<'_> {
 /// `L_k` with `L_k^H L_k = W_k`: the residuals `L_k (Y_k - T_k D_k)` are then white under the
 /// noise weighting.
 fn whiteners(weighting: &Weighting, lines: &LineData) -> Option<Vec<Matrix3<C64>>> {
-    lines
-        .noise
-        .iter()
-        .map(|phi| match weighting {
-            Weighting::Noise => (*phi).cholesky()?.l().try_inverse(),
+    (0..lines.bins.len())
+        .map(|i| match weighting {
+            Weighting::Noise => lines.line_noise(i).cholesky()?.l().try_inverse(),
             Weighting::Channels(scale) => Some(Matrix3::from_diagonal(
                 &nalgebra::Vector3::from(*scale).map(|s| C64::new(1.0 / s, 0.0)),
             )),
@@ -103,12 +102,20 @@ pub fn fit(
     ))
 }
 
-/// The covariance of the estimate `p` fitted on `lines` with `weighting`: the sandwich
-/// `H^-1 B H^-1` with `H = 2 sum Re(G^H W G)` and `B = 2 sum Re(G^H W Phi W G)`, `G_k` the
-/// derivative of `T_k(p) D_k` and `Phi_k` the noise's covariance at the line. The lines'
-/// noise is independent from line to line, so this holds however coloured the noise is in
-/// time; under the noise weighting it is the inverse of the Fisher information. `None` when
-/// `p` is unusable or the information is singular.
+/// The covariance of the estimate `p` fitted on `lines` with `weighting`. `G_k` is the
+/// derivative of `T_k(p) D_k`; the lines' noise is independent from line to line, so this
+/// holds however coloured the noise is in time. `None` when `p` is unusable or the
+/// information is singular.
+///
+/// - [`Weighting::Noise`] (the fit on the lines, the leakage removed): the inverse of the Fisher
+///   information `sum_k 2 Re(G_k^H Phi_k^-1 G_k)`, with `Phi_k^-1` the inverse of the line's
+///   estimated noise ([`LineData::line_noise`]) scaled by [`LineData::precision_scale`]: the
+///   inverse of an estimated covariance overstates the precision by `dof / (dof - 3)`, 1.2 with
+///   16 degrees of freedom, which made this prediction optimistic by about 10 % in sd.
+/// - [`Weighting::Channels`] (standing for the simulation-error fit, whose estimated initial
+///   state accounts for the transient): the sandwich `H^-1 B H^-1` with `H = 2 sum Re(G^H W G)`,
+///   `B = 2 sum Re(G^H W Phi W G)` and `Phi_k` the noise of one bin
+///   ([`LineData::noise`]).
 pub fn covariance(
     context: &LoopContext,
     lines: &LineData,
@@ -138,13 +145,19 @@ pub fn covariance(
     let mut b = DMatrix::<f64>::zeros(8, 8);
     for k in 0..m {
         let lg = whiten[k] * g[k];
-        let noise = whiten[k] * lines.noise[k] * whiten[k].adjoint();
         let hk = lg.adjoint() * lg;
-        let bk = lg.adjoint() * noise * lg;
+        let (scale, bk) = match weighting {
+            // W_k = Phi_k^-1: B = H, both scaled to the unbiased precision.
+            Weighting::Noise => (lines.precision_scale(k), hk),
+            Weighting::Channels(_) => {
+                let noise = whiten[k] * lines.noise[k] * whiten[k].adjoint();
+                (1.0, lg.adjoint() * noise * lg)
+            }
+        };
         for i in 0..8 {
             for j in 0..8 {
-                h[(i, j)] += 2.0 * hk[(i, j)].re;
-                b[(i, j)] += 2.0 * bk[(i, j)].re;
+                h[(i, j)] += 2.0 * scale * hk[(i, j)].re;
+                b[(i, j)] += 2.0 * scale * bk[(i, j)].re;
             }
         }
     }

@@ -13,8 +13,11 @@ use std::f64::consts::PI;
 use nalgebra::{Complex, DMatrix, DVector, Matrix4};
 
 use super::experiment::PlaneRecord;
+use super::spectrum::PeriodSpectrum;
 
-/// DFT of a real sequence at a bin (for a record of `n` samples).
+/// DFT of a real sequence at a bin (for a record of `n` samples), the plain sum (the tests'
+/// reference for [`super::spectrum`]).
+#[cfg(test)]
 pub(crate) fn dft(values: impl Iterator<Item = f64>, bin: usize, n: usize) -> Complex<f64> {
     let w = -2.0 * PI * bin as f64 / n as f64;
     let mut acc = Complex::new(0.0, 0.0);
@@ -23,27 +26,6 @@ pub(crate) fn dft(values: impl Iterator<Item = f64>, bin: usize, n: usize) -> Co
         acc += Complex::new(c * v, s * v);
     }
     acc
-}
-
-/// DFTs at the bins of one period starting at `start`: states `[tilt, pos', tilt']` and the
-/// delayed input `u(k-1)`.
-pub fn line_spectra(
-    record: &PlaneRecord,
-    start: usize,
-    n: usize,
-    bins: &[usize],
-) -> Vec<([Complex<f64>; 3], Complex<f64>)> {
-    bins.iter()
-        .map(|&bin| {
-            let s = [1, 2, 3].map(|j| dft(record.x[start..start + n].iter().map(|x| x[j]), bin, n));
-            let u = dft(
-                (start..start + n).map(|k| record.u[k.saturating_sub(1)]),
-                bin,
-                n,
-            );
-            (s, u)
-        })
-        .collect()
 }
 
 /// The matrix logarithm by the Gregory series `2 sum Y^(2n+1) / (2n+1)`, `Y = (M - I)(M + I)^-1`
@@ -74,7 +56,23 @@ pub fn frequency_domain_estimate(
     bins: &[usize],
     ts: f64,
 ) -> Option<[f64; 8]> {
-    let spectra = line_spectra(record, start, n, bins);
+    estimate_from_spectrum(&PeriodSpectrum::of(record, start, n), bins, ts)
+}
+
+/// [`frequency_domain_estimate`] from the period's spectrum.
+pub fn estimate_from_spectrum(
+    spectrum: &PeriodSpectrum,
+    bins: &[usize],
+    ts: f64,
+) -> Option<[f64; 8]> {
+    let n = spectrum.n;
+    if bins.iter().any(|&b| b > n / 2) {
+        return None;
+    }
+    let spectra: Vec<([Complex<f64>; 3], Complex<f64>)> = bins
+        .iter()
+        .map(|&b| (spectrum.y[b], spectrum.u_delayed[b]))
+        .collect();
     let mut ad = Matrix4::<f64>::identity();
     for row in 0..3 {
         // z S_row = sum_j a_j S_j + b z^-1 U, split into real and imaginary equations.

@@ -19,6 +19,7 @@ pub mod lines;
 pub mod lm;
 pub mod multisine;
 pub mod plots;
+pub mod spectrum;
 pub mod summary;
 pub mod validation;
 
@@ -69,7 +70,7 @@ pub struct Identification {
     pub p: [f64; 8],
     /// The standard deviation of each of `p1..p8`, predicted from the data: the estimate's
     /// covariance at the excited lines, with the noise there estimated from the bins beside
-    /// them ([`frequency_fit::covariance`]). `None` when it cannot be formed.
+    /// them ([`lines`], [`frequency_fit::covariance`]). `None` when it cannot be formed.
     pub p_sigma: Option<[f64; 8]>,
     /// How `p` was fitted: "lines" (on the excited lines, weighted by the noise) or
     /// "simulation" (the simulation error over the estimation period).
@@ -92,6 +93,10 @@ pub struct Identification {
     pub iterations: usize,
     /// Wall time, s.
     pub seconds: f64,
+    /// Wall time to `p` and `p_sigma` (the initial estimate, the fit and its covariance), s;
+    /// `seconds` adds, for the lines fit, the initial state and offset, and for both the
+    /// validation and the LQR design.
+    pub fit_seconds: f64,
     /// Samples used (estimation plus validation).
     pub samples: usize,
     /// The excited lines, measured against the model (validation period).
@@ -306,9 +311,10 @@ pub fn identify_plane(
         }
     }
     let bins = multisine.bins(experiment.period);
+    let spectrum = spectrum::PeriodSpectrum::of(record, 0, period_samples);
     let p_initial = match initial {
         Some(p) => p,
-        None => initial::frequency_domain_estimate(record, 0, period_samples, &bins, ts)
+        None => initial::estimate_from_spectrum(&spectrum, &bins, ts)
             .ok_or(IdentifyError::InitialEstimate)?,
     };
     let measured_est = measured(record, estimation);
@@ -334,8 +340,10 @@ pub fn identify_plane(
         ts,
         radius: experiment.ball_radius,
     };
-    let line_data = lines::LineData::of(record, 0, period_samples, &bins);
-    let (p, x0, offset, iterations, converged) = match settings.method {
+    let line_data = lines::LineData::from_spectrum(&spectrum, &bins);
+    // The simulation fit estimates the initial state and offset with p; the lines fit leaves
+    // them to a fit with p held, after p's covariance.
+    let (p, state, iterations, converged) = match settings.method {
         Method::Simulation => {
             let mut start = p_initial.to_vec();
             start.extend_from_slice(&x0);
@@ -351,10 +359,10 @@ pub fn identify_plane(
                     "the simulation error is not finite".into(),
                 ));
             }
+            let state: [f64; 3] = outcome.x[8..11].try_into().expect("3 initial states");
             (
                 outcome.x[..8].try_into().expect("8 parameters"),
-                outcome.x[8..11].try_into().expect("3 initial states"),
-                outcome.x[11],
+                Some((state, outcome.x[11])),
                 outcome.iterations,
                 outcome.converged,
             )
@@ -375,20 +383,9 @@ pub fn identify_plane(
             if !outcome.cost.is_finite() || outcome.x.iter().any(|v| !v.is_finite()) {
                 return Err(diverged("the error at the excited lines is not finite"));
             }
-            let p: [f64; 8] = outcome.x[..].try_into().expect("8 parameters");
-            // The initial state and offset for the validation's simulation, p held.
-            let start = [x0[0], x0[1], x0[2], offset0];
-            let held = lm::levenberg_marquardt(&start, n_res, 10, |v, out| {
-                let x: [f64; 3] = v[..3].try_into().expect("3 initial states");
-                problem.residuals(&p, &x, v[3], out)
-            });
-            if !held.cost.is_finite() {
-                return Err(diverged("the simulation error is not finite"));
-            }
             (
-                p,
-                held.x[..3].try_into().expect("3 initial states"),
-                held.x[3],
+                outcome.x[..].try_into().expect("8 parameters"),
+                None,
                 outcome.iterations,
                 outcome.converged,
             )
@@ -398,22 +395,28 @@ pub fn identify_plane(
         Method::Simulation => frequency_fit::Weighting::Channels(scale),
         Method::Lines => frequency_fit::Weighting::Noise,
     };
-    let mut covariance = line_data
+    let covariance = line_data
         .as_ref()
         .and_then(|data| frequency_fit::covariance(&context, data, &weighting, &p));
-    if settings.method == Method::Lines
-        && let Some(cov) = covariance.as_mut()
-    {
-        // The covariance's shape comes from the noise beside the lines, its level from how far
-        // the second period's lines move the estimate (the noise weighting's prediction alone
-        // is up to twice too pessimistic on the simulated plant; docs/identification.md).
-        if let Some(level) =
-            period_level(&context, record, period_samples, &bins, &p_initial, &p, cov)
-        {
-            *cov *= level;
-        }
-    }
     let p_sigma = covariance.map(|cov| frequency_fit::standard_deviations(&cov));
+    let fit_seconds = started.elapsed().as_secs_f64();
+    let (x0, offset) = match state {
+        Some(state) => state,
+        None => {
+            // The initial state and offset for the validation's simulation, p held.
+            let start = [x0[0], x0[1], x0[2], offset0];
+            let held = lm::levenberg_marquardt(&start, n_res, 10, |v, out| {
+                let x: [f64; 3] = v[..3].try_into().expect("3 initial states");
+                problem.residuals(&p, &x, v[3], out)
+            });
+            if !held.cost.is_finite() {
+                return Err(IdentifyError::Diverged(
+                    "the simulation error is not finite".into(),
+                ));
+            }
+            (held.x[..3].try_into().expect("3 initial states"), held.x[3])
+        }
+    };
 
     // Validation: a pure simulation of both periods from the estimated initial state.
     let whole = Segment {
@@ -504,36 +507,11 @@ pub fn identify_plane(
         reason,
         iterations,
         seconds: started.elapsed().as_secs_f64(),
+        fit_seconds,
         samples: need,
         lines,
         lqr_max_abs_eig,
     })
-}
-
-/// The level of the estimate's covariance `cov` measured by the second period: the lines of
-/// the second period fitted alone give `p2`, and `(p2 - p) / 2` has the covariance `cov` if it
-/// is right, so the mean of its squared Mahalanobis distance over the 8 parameters scales it.
-fn period_level(
-    context: &frequency_fit::LoopContext,
-    record: &PlaneRecord,
-    n: usize,
-    bins: &[usize; 5],
-    start: &[f64; 8],
-    p: &[f64; 8],
-    cov: &nalgebra::SMatrix<f64, 8, 8>,
-) -> Option<f64> {
-    let second = lines::LineData::of(record, n, n, bins)?;
-    let fit = frequency_fit::fit(
-        context,
-        &second,
-        &frequency_fit::Weighting::Noise,
-        start,
-        100,
-    )?;
-    let diff = nalgebra::SVector::<f64, 8>::from_iterator((0..8).map(|i| fit.x[i] - p[i]));
-    let distance = (diff.transpose() * cov.try_inverse()? * diff)[0] / 2.0;
-    let level = distance / 8.0;
-    (level.is_finite() && level > 0.0 && fit.converged).then_some(level)
 }
 
 fn line_checks(
@@ -544,26 +522,22 @@ fn line_checks(
     hz: &[f64; 5],
 ) -> Vec<LineCheck> {
     let n = seg.len;
-    let dft = |values: &mut dyn Iterator<Item = f64>, bin: usize| initial::dft(values, bin, n);
+    let dft = spectrum::RealDft::new(n);
+    let x = &record.x[seg.start..seg.start + n];
+    let (d, tilt) = dft.pair(
+        record.d[seg.start..seg.start + n].iter().copied(),
+        x.iter().map(|s| s[1]),
+    );
+    let (speed, rate) = dft.pair(x.iter().map(|s| s[2]), x.iter().map(|s| s[3]));
+    let sim = &simulated_validation[..n];
+    let (sim_tilt, sim_speed) = dft.pair(sim.iter().map(|s| s[0]), sim.iter().map(|s| s[1]));
+    let (sim_rate, _) = dft.pair(sim.iter().map(|s| s[2]), std::iter::repeat(0.0));
     bins.iter()
         .zip(hz)
-        .map(|(&bin, &f)| {
-            let d = dft(&mut record.d[seg.start..seg.start + n].iter().copied(), bin);
-            let measured = [1, 2, 3].map(|c| {
-                (dft(
-                    &mut record.x[seg.start..seg.start + n].iter().map(|x| x[c]),
-                    bin,
-                ) / d)
-                    .norm()
-            });
-            let model = [0, 1, 2].map(|c| {
-                (dft(&mut simulated_validation[..n].iter().map(|s| s[c]), bin) / d).norm()
-            });
-            LineCheck {
-                hz: f,
-                measured,
-                model,
-            }
+        .map(|(&bin, &f)| LineCheck {
+            hz: f,
+            measured: [tilt[bin], speed[bin], rate[bin]].map(|v| (v / d[bin]).norm()),
+            model: [sim_tilt[bin], sim_speed[bin], sim_rate[bin]].map(|v| (v / d[bin]).norm()),
         })
         .collect()
 }

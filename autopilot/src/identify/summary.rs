@@ -30,8 +30,8 @@ pub fn markdown(
         };
         let _ = writeln!(
             out,
-            "Accepted: **{}** ({}). {} samples, {} LM iterations, {:.3} s.\n",
-            id.accepted, id.reason, id.samples, id.iterations, id.seconds
+            "Accepted: **{}** ({}). {} samples, {} LM iterations, {:.3} s ({:.3} s to p and its sd).\n",
+            id.accepted, id.reason, id.samples, id.iterations, id.seconds, id.fit_seconds
         );
         let _ = writeln!(out, "Fitted on {}.\n", method_text(&id.method));
         out.push_str("| parameter | identified | sd | sd % | initial |");

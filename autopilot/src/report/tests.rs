@@ -32,6 +32,7 @@ fn identification() -> Identification {
         reason: "every fit above 40 %".to_string(),
         iterations: 12,
         seconds: 0.5,
+        fit_seconds: 0.1,
         samples: 40000,
         lines: vec![LineCheck {
             hz: 0.1,
@@ -173,6 +174,7 @@ const KEYS: &[&str] = &[
     "identification[].fit_percent.pos_rate",
     "identification[].fit_percent.tilt",
     "identification[].fit_percent.tilt_rate",
+    "identification[].fit_seconds",
     "identification[].fit_truth_percent",
     "identification[].fit_truth_percent.pos_rate",
     "identification[].fit_truth_percent.tilt",
