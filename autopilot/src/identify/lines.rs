@@ -5,10 +5,10 @@
 //! In periodic steady state the bins beside a line hold the noise alone, but the first period
 //! of a record is not quite in steady state: what is left of the loop's start (its slowest
 //! closed-loop pole has a 2 s time constant on the default plant, against a 5 s lead-in) leaks
-//! into every bin as a term that is smooth in frequency, the same in every run. In the bins
-//! beside the low lines it is a fifth to a half of the ball speed's power, so the plain mean of
-//! their power overstates the noise there, and at the lines it biases the estimate (p1 by
-//! +0.7 % on average). Here each channel's DFT over the bins beside a line is fitted by a
+//! into every bin as a term that is smooth in frequency, the same in every run. Beside the
+//! 0.43 Hz line it is a third of the ball speed's power (13-16 % beside 0.64 and 0.70 Hz), so
+//! the plain mean of the bins' power overstates the noise there, and at the lines it biases the
+//! estimate (p1 by +0.7 % on average). Here each channel's DFT over the bins beside a line is fitted by a
 //! polynomial of degree [`DEGREE`] in the bin offset: the residuals give the noise's
 //! covariance (with the degrees of freedom the fit leaves), the polynomial's value at the line
 //! the leakage there, which is removed from the line. A stationary noise's DFT is nearly
@@ -117,8 +117,9 @@ impl LocalPolynomial {
 
 impl LineData {
     /// The lines `bins` of the period of `n` samples starting at `start`. `None` when a line
-    /// has too few noise bins beside it (its noise estimate needs more than 3 degrees of
-    /// freedom: [`LineData::precision_scale`]) or the noise covariance is singular.
+    /// is at or past the Nyquist bin, has too few noise bins beside it (its noise estimate
+    /// needs more than 3 degrees of freedom: [`LineData::precision_scale`]) or the noise
+    /// covariance is singular.
     pub fn of(record: &PlaneRecord, start: usize, n: usize, bins: &[usize]) -> Option<Self> {
         Self::from_spectrum(&PeriodSpectrum::of(record, start, n), bins)
     }
@@ -213,6 +214,7 @@ mod tests {
                     [0.0, line(k) + noise() + t, noise() + t, noise() + t]
                 })
                 .collect(),
+            u: vec![0.0; n],
             ..PlaneRecord::default()
         }
     }
