@@ -68,8 +68,8 @@ pub fn levenberg_marquardt(
                 jac[(i, j)] = (r_step[i] - r[i]) / h;
             }
         }
-        let jtj = jac.transpose() * &jac;
-        let jtr = jac.transpose() * DVector::from_column_slice(&r);
+        let jtj = jac.tr_mul(&jac);
+        let jtr = jac.tr_mul(&DVector::from_column_slice(&r));
         let mut improved = false;
         for _ in 0..12 {
             let mut a = jtj.clone();

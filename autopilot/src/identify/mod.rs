@@ -4,10 +4,13 @@
 //! uncorrelated with the sensor noise that the feedback carries into the plant's input, so the
 //! estimate is unbiased where a direct fit from `(u, x)` is not.
 //!
-//! Steps: an initial estimate on the excited DFT lines ([`initial`]), Levenberg-Marquardt on
-//! the simulation error of the ZOH-discretised closed loop with the initial state estimated
-//! ([`lm`], [`closed_loop`]) over the first excitation period, the paper's fit per channel on
-//! the second period, a frequency-domain check at the excited lines, and the quality gate.
+//! Steps: the first period's DFT ([`spectrum`]), an initial estimate on the excited lines
+//! ([`initial`]), then `p` by one of two fits over the first excitation period: Levenberg-
+//! Marquardt ([`lm`]) on the excited lines weighted by the noise beside them ([`lines`],
+//! [`frequency_fit`]; the default), or on the simulation error of the ZOH-discretised closed
+//! loop with the initial state estimated ([`closed_loop`]); `p`'s covariance; the initial state
+//! and offset with `p` held (one least-squares solve); the paper's fit per channel on the second
+//! period, a frequency-domain check at the excited lines, and the quality gate.
 
 pub mod closed_loop;
 pub mod direct;
@@ -258,6 +261,104 @@ impl Problem<'_> {
         }
         out.iter().all(|v| v.is_finite())
     }
+
+    /// The initial state and tilt offset `[x0, offset]` that best fit the estimation segment
+    /// with `p` held, from `guess`. The simulation is linear in them while the controller's
+    /// clamp stays off, so one Gauss-Newton step from `guess` (its Jacobian from four
+    /// simulations) is the least-squares answer: the residuals at it are checked against the
+    /// linear prediction, and Levenberg-Marquardt takes over from it when they differ (the
+    /// clamp acted). `None` when the simulation is not finite.
+    fn held_state(&mut self, p: &[f64; 8], guess: [f64; 4]) -> Option<[f64; 4]> {
+        let n_res = self.residual_count();
+        let mut base = vec![0.0; n_res];
+        let run = |problem: &mut Self, v: &[f64; 4], out: &mut [f64]| {
+            problem.residuals(p, &[v[0], v[1], v[2]], v[3], out)
+        };
+        if !run(self, &guess, &mut base) {
+            return None;
+        }
+        let mut columns = vec![vec![0.0; n_res]; 4];
+        for (j, column) in columns.iter_mut().enumerate() {
+            let h = 1e-5 * guess[j].abs().max(1e-3);
+            let mut v = guess;
+            v[j] += h;
+            if !run(self, &v, column) {
+                return None;
+            }
+            for (c, b) in column.iter_mut().zip(&base) {
+                *c = (*c - b) / h;
+            }
+        }
+        let mut normal = nalgebra::Matrix4::<f64>::zeros();
+        let mut rhs = nalgebra::Vector4::<f64>::zeros();
+        for i in 0..4 {
+            for j in i..4 {
+                let dot: f64 = columns[i].iter().zip(&columns[j]).map(|(a, b)| a * b).sum();
+                normal[(i, j)] = dot;
+                normal[(j, i)] = dot;
+            }
+            rhs[i] = -columns[i]
+                .iter()
+                .zip(&base)
+                .map(|(a, b)| a * b)
+                .sum::<f64>();
+        }
+        let step = minimum_norm_step(&normal, &rhs);
+        let mut answer = guess;
+        if let Some(step) = step {
+            for j in 0..4 {
+                answer[j] += step[j];
+            }
+            let mut at = vec![0.0; n_res];
+            if run(self, &answer, &mut at) {
+                let scale = at.iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+                let linear = at.iter().enumerate().all(|(i, r)| {
+                    let predicted = base[i] + (0..4).map(|j| columns[j][i] * step[j]).sum::<f64>();
+                    (r - predicted).abs() <= 1e-6 * scale
+                });
+                if linear {
+                    return Some(answer);
+                }
+            }
+        }
+        let fit = lm::levenberg_marquardt(&answer, n_res, 10, |v, out| {
+            run(self, &[v[0], v[1], v[2], v[3]], out)
+        });
+        fit.cost
+            .is_finite()
+            .then(|| [fit.x[0], fit.x[1], fit.x[2], fit.x[3]])
+    }
+}
+
+/// The least-squares step of the normal equations `normal step = rhs` that leaves alone the
+/// directions the data do not determine (the minimum-norm solution after Jacobi scaling): a
+/// fast mode's share of the initial state has died out within the skipped first second, so its
+/// eigenvalue is 1e-13 of the largest (3e-9 after the scaling; kept from 1e-6 up). `None` when `normal` is not finite or is zero.
+fn minimum_norm_step(
+    normal: &nalgebra::Matrix4<f64>,
+    rhs: &nalgebra::Vector4<f64>,
+) -> Option<nalgebra::Vector4<f64>> {
+    let d = normal
+        .diagonal()
+        .map(|v| if v > 0.0 { 1.0 / v.sqrt() } else { 0.0 });
+    let scaled = nalgebra::Matrix4::from_fn(|i, j| d[i] * normal[(i, j)] * d[j]);
+    if !scaled.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let eigen = scaled.symmetric_eigen();
+    let largest = eigen.eigenvalues.max();
+    if largest <= 0.0 {
+        return None;
+    }
+    let b = rhs.component_mul(&d);
+    let mut step = nalgebra::Vector4::zeros();
+    for (i, &value) in eigen.eigenvalues.iter().enumerate() {
+        if value > 1e-6 * largest {
+            let v = eigen.eigenvectors.column(i);
+            step += v * (v.dot(&b) / value);
+        }
+    }
+    Some(step.component_mul(&d))
 }
 
 fn std_dev(values: impl Iterator<Item = f64> + Clone) -> f64 {
@@ -311,30 +412,34 @@ pub fn identify_plane(
         }
     }
     let bins = multisine.bins(experiment.period);
-    let spectrum = spectrum::PeriodSpectrum::of(record, 0, period_samples);
+    let dft = spectrum::RealDft::new(period_samples);
+    let spectrum = spectrum::PeriodSpectrum::with(&dft, record, 0);
     let p_initial = match initial {
         Some(p) => p,
         None => initial::estimate_from_spectrum(&spectrum, &bins, ts)
             .ok_or(IdentifyError::InitialEstimate)?,
     };
-    let measured_est = measured(record, estimation);
-    let scale = [0, 1, 2].map(|c| std_dev(measured_est.iter().map(|m| m[c])).max(1e-9));
-    let mut problem = Problem {
-        record,
-        controller,
-        ts,
-        radius: experiment.ball_radius,
-        estimation,
-        skip: ((settings.skip_seconds / ts) as usize).min(period_samples / 2),
-        measured: measured_est,
-        scale,
-        scratch: vec![[0.0; 3]; period_samples],
+    // The simulation-error problem: the simulation fit's, and after the estimate the fit of the
+    // initial state and offset with p held (the lines fit does not need it to reach p).
+    let new_problem = || {
+        let measured = measured(record, estimation);
+        let scale = [0, 1, 2].map(|c| std_dev(measured.iter().map(|m| m[c])).max(1e-9));
+        Problem {
+            record,
+            controller,
+            ts,
+            radius: experiment.ball_radius,
+            estimation,
+            skip: ((settings.skip_seconds / ts) as usize).min(period_samples / 2),
+            measured,
+            scale,
+            scratch: vec![[0.0; 3]; period_samples],
+        }
     };
-    let first = problem.measured[0];
-    let offset0 =
-        problem.measured.iter().map(|m| m[0]).sum::<f64>() / problem.measured.len() as f64;
-    let x0 = [first[0] - offset0, first[1], first[2]];
-    let n_res = problem.residual_count();
+    let tilts = &record.x[estimation.start..estimation.start + estimation.len];
+    let offset0 = tilts.iter().map(|x| x[1]).sum::<f64>() / tilts.len() as f64;
+    let first = record.x[estimation.start];
+    let x0 = [first[1] - offset0, first[2], first[3]];
     let context = frequency_fit::LoopContext {
         controller: &controller,
         ts,
@@ -343,8 +448,11 @@ pub fn identify_plane(
     let line_data = lines::LineData::from_spectrum(&spectrum, &bins);
     // The simulation fit estimates the initial state and offset with p; the lines fit leaves
     // them to a fit with p held, after p's covariance.
+    let mut simulation_problem = None;
     let (p, state, iterations, converged) = match settings.method {
         Method::Simulation => {
+            let problem = simulation_problem.insert(new_problem());
+            let n_res = problem.residual_count();
             let mut start = p_initial.to_vec();
             start.extend_from_slice(&x0);
             start.push(offset0);
@@ -391,30 +499,26 @@ pub fn identify_plane(
             )
         }
     };
-    let weighting = match settings.method {
-        Method::Simulation => frequency_fit::Weighting::Channels(scale),
-        Method::Lines => frequency_fit::Weighting::Noise,
+    let weighting = match &simulation_problem {
+        Some(problem) => frequency_fit::Weighting::Channels(problem.scale),
+        None => frequency_fit::Weighting::Noise,
     };
     let covariance = line_data
         .as_ref()
         .and_then(|data| frequency_fit::covariance(&context, data, &weighting, &p));
     let p_sigma = covariance.map(|cov| frequency_fit::standard_deviations(&cov));
     let fit_seconds = started.elapsed().as_secs_f64();
+    let mut problem = simulation_problem.unwrap_or_else(new_problem);
     let (x0, offset) = match state {
         Some(state) => state,
         None => {
             // The initial state and offset for the validation's simulation, p held.
-            let start = [x0[0], x0[1], x0[2], offset0];
-            let held = lm::levenberg_marquardt(&start, n_res, 10, |v, out| {
-                let x: [f64; 3] = v[..3].try_into().expect("3 initial states");
-                problem.residuals(&p, &x, v[3], out)
-            });
-            if !held.cost.is_finite() {
-                return Err(IdentifyError::Diverged(
-                    "the simulation error is not finite".into(),
-                ));
-            }
-            (held.x[..3].try_into().expect("3 initial states"), held.x[3])
+            let held = problem
+                .held_state(&p, [x0[0], x0[1], x0[2], offset0])
+                .ok_or_else(|| {
+                    IdentifyError::Diverged("the simulation error is not finite".into())
+                })?;
+            ([held[0], held[1], held[2]], held[3])
         }
     };
 
@@ -449,16 +553,14 @@ pub fn identify_plane(
     }
     let fit_truth_percent = truth.map(|tp| {
         // The truth's own best initial state and offset on the same data.
-        let start = [x0[0], x0[1], x0[2], offset];
-        let fit = lm::levenberg_marquardt(&start, n_res, 10, |v, out| {
-            let x: [f64; 3] = v[..3].try_into().expect("3 initial states");
-            problem.residuals(&tp, &x, v[3], out)
-        });
-        let x: [f64; 3] = fit.x[..3].try_into().expect("3 initial states");
-        let sim = simulate_all(&tp, &x, fit.x[3]);
+        let held = problem
+            .held_state(&tp, [x0[0], x0[1], x0[2], offset])
+            .unwrap_or([x0[0], x0[1], x0[2], offset]);
+        let sim = simulate_all(&tp, &[held[0], held[1], held[2]], held[3]);
         fits(&measured_all[v..], &sim[v..])
     });
     let lines = line_checks(
+        &dft,
         record,
         &simulated[v..],
         validation,
@@ -515,6 +617,7 @@ pub fn identify_plane(
 }
 
 fn line_checks(
+    dft: &spectrum::RealDft,
     record: &PlaneRecord,
     simulated_validation: &[Outputs],
     seg: Segment,
@@ -522,7 +625,6 @@ fn line_checks(
     hz: &[f64; 5],
 ) -> Vec<LineCheck> {
     let n = seg.len;
-    let dft = spectrum::RealDft::new(n);
     let x = &record.x[seg.start..seg.start + n];
     let (d, tilt) = dft.pair(
         record.d[seg.start..seg.start + n].iter().copied(),
@@ -638,4 +740,43 @@ pub fn identify(
         .iter()
         .map(|record| identify_plane(experiment, record, params, settings, truth, None))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix4, Vector4};
+
+    #[test]
+    fn the_held_step_solves_what_the_data_determine_and_leaves_the_rest() {
+        // Two columns of very different size, one column the data barely see, one zero.
+        let columns = [
+            Vector4::new(3000.0, 0.0, 0.0, 0.0),
+            Vector4::new(0.0, 0.002, 0.0, 0.0),
+            Vector4::new(0.0, 0.0, 1e-9, 0.0),
+            Vector4::new(0.0, 0.0, 0.0, 0.0),
+        ];
+        let j = Matrix4::from_columns(&columns).transpose();
+        let normal = j.transpose() * j;
+        let want = Vector4::new(0.5, -2.0, 7.0, 1.0);
+        let rhs = normal * want;
+        let step = minimum_norm_step(&normal, &rhs).expect("a step");
+        assert!((step[0] - 0.5).abs() < 1e-12, "{step:?}");
+        assert!((step[1] + 2.0).abs() < 1e-9, "{step:?}");
+        // The third column is determined too (each column is scaled to unit size first).
+        assert!((step[2] - 7.0).abs() < 1e-6, "{step:?}");
+        assert_eq!(step[3], 0.0, "the direction no data see stays where it was");
+
+        // A direction the data hardly see among ones they do: left alone.
+        let mut nearly = Matrix4::identity();
+        nearly[(0, 1)] = 1.0 - 1e-9;
+        nearly[(1, 0)] = 1.0 - 1e-9;
+        let rhs = Vector4::new(1.0, 1.0, 0.0, 0.0);
+        let step = minimum_norm_step(&nearly, &rhs).expect("a step");
+        assert!(
+            (step[0] - 0.5).abs() < 1e-6 && (step[1] - 0.5).abs() < 1e-6,
+            "{step:?}"
+        );
+        assert!(minimum_norm_step(&Matrix4::zeros(), &rhs).is_none());
+    }
 }

@@ -66,7 +66,13 @@ pub struct PeriodSpectrum {
 impl PeriodSpectrum {
     /// The period of `n` samples starting at `start`; the record must hold them.
     pub fn of(record: &PlaneRecord, start: usize, n: usize) -> Self {
-        let dft = RealDft::new(n);
+        Self::with(&RealDft::new(n), record, start)
+    }
+
+    /// [`PeriodSpectrum::of`] with a planned transform of the period's length (planning one
+    /// costs as much as two transforms).
+    pub fn with(dft: &RealDft, record: &PlaneRecord, start: usize) -> Self {
+        let n = dft.n;
         let x = &record.x[start..start + n];
         let (d, tilt) = dft.pair(
             record.d[start..start + n].iter().copied(),

@@ -54,8 +54,11 @@ fn finite(field: &str, value: f64) -> Result<(), InvalidField> {
 }
 
 fn finite_all<'a>(field: &str, values: impl Iterator<Item = &'a f64>) -> Result<(), InvalidField> {
+    // The field's name is written only for the value that is wrong.
     for (i, v) in values.enumerate() {
-        finite(&format!("{field}[{i}]"), *v)?;
+        if !v.is_finite() {
+            finite(&format!("{field}[{i}]"), *v)?;
+        }
     }
     Ok(())
 }
