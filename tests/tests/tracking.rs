@@ -199,7 +199,7 @@ fn a_failing_solver_falls_back_to_the_lqr_without_a_bad_command() {
             .iter()
             .all(|c| c.step_rate.iter().all(|r| r.is_finite()))
     );
-    // LQR alone holds where TRACK started: the step is not followed.
+    // The failed solves hold where they began (where TRACK started): the step is not followed.
     let t = summary.tracking.last().expect("tracked");
     assert!(t.settle_s.is_none());
 }

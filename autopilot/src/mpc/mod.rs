@@ -127,7 +127,8 @@ pub enum SolveKind {
     GoldfarbIdnani,
     /// clarabel solved the constrained QP (the active-set method could not).
     Clarabel,
-    /// No solution: the MPC input is zero (LQR alone) until the next solve.
+    /// No solution: the MPC input holds the position where the failures began (the input that
+    /// keeps the LQR's closed loop there, like a position hold) until a solve succeeds.
     Failed,
 }
 
@@ -193,6 +194,8 @@ pub struct DualModeMpc {
     hold_gain: f64,
     /// The predictor state of the last solve.
     state: State,
+    /// While solves fail: the position (relative to the LQR's) held since the first of them.
+    failure_hold: Option<f64>,
     /// The state estimate the prediction starts from (`MPC_EST`).
     estimator: Option<StateEstimator>,
     /// Predicted position: `Gamma_p z0 + Theta_p U`.
@@ -307,6 +310,7 @@ impl DualModeMpc {
             a_m,
             b_m,
             hold_gain,
+            failure_hold: None,
             state: State::zeros(),
             estimator,
             gamma,
@@ -684,6 +688,33 @@ impl DualModeMpc {
         reference: &[f64],
         force_fail: bool,
     ) -> (f64, SolveKind) {
+        let (u0, kind) = self.solve_for(z0, lowpass, reference, force_fail);
+        if kind != SolveKind::Failed {
+            self.failure_hold = None;
+            return (u0, kind);
+        }
+        // A zero input would take the LQR back to where TRACK began, however far that is: hold
+        // the position the failures began at instead.
+        (self.failure_input(z0[0]), kind)
+    }
+
+    /// The input while solves fail: the one that holds the position of the first failure of the
+    /// run of them (`position` if this is the first).
+    fn failure_input(&mut self, position: f64) -> f64 {
+        let held =
+            *self
+                .failure_hold
+                .get_or_insert(if position.is_finite() { position } else { 0.0 });
+        held / self.hold_gain
+    }
+
+    fn solve_for(
+        &mut self,
+        z0: &[f64; 5],
+        lowpass: &[f64; 4],
+        reference: &[f64],
+        force_fail: bool,
+    ) -> (f64, SolveKind) {
         let s = self.settings;
         let n = s.horizon;
         let mut z = State::zeros();
@@ -734,8 +765,8 @@ impl DualModeMpc {
         }
     }
 
-    /// The input sequence of the last solve of kind `kind` (zero after a failure: the MPC adds
-    /// nothing then).
+    /// The input sequence of the last solve of kind `kind` (`None` after a failure: the held
+    /// input then, [`DualModeMpc::failure_input`]).
     fn last_inputs(&self, kind: SolveKind) -> Option<&[f64]> {
         let n = self.settings.horizon;
         match kind {
@@ -754,9 +785,10 @@ impl DualModeMpc {
     pub fn predicted_positions(&self, kind: SolveKind, out: &mut [f32]) {
         let n = self.settings.horizon.min(out.len());
         let inputs = self.last_inputs(kind);
+        let held = self.failure_hold.map_or(0.0, |p| p / self.hold_gain);
         let mut z = self.state;
         for (k, slot) in out[..n].iter_mut().enumerate() {
-            let u = inputs.and_then(|u| u.get(k)).copied().unwrap_or(0.0);
+            let u = inputs.and_then(|u| u.get(k)).copied().unwrap_or(held);
             z = self.a_m * z + self.b_m * u;
             *slot = z[0] as f32;
         }
@@ -972,6 +1004,31 @@ mod tests {
         ] {
             assert!(kinds.contains(&kind), "{kind:?} not reached: {kinds:?}");
         }
+    }
+
+    #[test]
+    fn a_failed_solve_holds_the_position_where_the_failures_began() {
+        let mut m = mpc();
+        let reference = vec![1.0; m.settings().horizon];
+        let at = |pos: f64| [pos, 0.0, 0.0, 0.0, 0.0];
+        // The input a solve would hold 0.4 m with: the steady state of the predictor.
+        let (u, kind) = m.solve(&at(0.4), &[0.0; 4], &reference, true);
+        assert_eq!(kind, SolveKind::Failed);
+        let held = u * m.hold_gain;
+        assert!((held - 0.4).abs() < 1e-12, "holds {held}");
+        // Later failures of the same run keep that position, wherever the robot has got to.
+        let (u_later, _) = m.solve(&at(0.43), &[0.0; 4], &reference, true);
+        assert_eq!(u_later, u);
+        // The prediction shown for a failed solve is of that held input: it stays near 0.4 m.
+        let mut out = [0.0f32; MAX_HORIZON];
+        m.predicted_positions(SolveKind::Failed, &mut out);
+        let last = f64::from(out[m.settings().horizon - 1]);
+        assert!((last - 0.4).abs() < 0.03, "predicted end {last}");
+        // A solve that succeeds ends the run; the next failure holds where it happens.
+        let (_, kind) = m.solve(&at(0.5), &[0.0; 4], &reference, false);
+        assert_ne!(kind, SolveKind::Failed);
+        let (u_next, _) = m.solve(&at(0.7), &[0.0; 4], &reference, true);
+        assert!((u_next * m.hold_gain - 0.7).abs() < 1e-12);
     }
 
     #[test]
