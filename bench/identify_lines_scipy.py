@@ -31,6 +31,11 @@ peer's; the peer is timed from its arrays in memory (ours from its parsed file),
 thread (below), with each of least_squares' methods (the fastest gives the ratio; the whole
 identification uses the first, lm).
 
+Ours runs in a fresh process each time, the peer warm in this interpreter (its second and
+later calls). `--cold` also times the peer as ours runs: its first call in a fresh interpreter
+(a child of this script; the imports and the reading of the file not timed, as ours' are not),
+alternating with ours, and gives that ratio too.
+
     cargo build --release -p autopilot --bin ballbot
     ./target/release/ballbot sitl --identify y --seed 1 --duration 215 --experiment E \\
         --gcs none --log none
@@ -229,6 +234,30 @@ def whole(p, data, ctrl, ts, r, n):
     return fit_percent(measured[n - 1:], sim[n - 1:]), v
 
 
+def first_call(experiment):
+    """The child of --cold: the peer's first estimate and whole identification in this fresh
+    interpreter, printed as JSON (seconds)."""
+    exp = json.loads(experiment.read_text())
+    rec = exp["planes"][0]
+    ctrl = rec["controller"]
+    ts, r, period = exp["ts"], exp["ball_radius"], exp["period"]
+    n = round(period / ts)
+    bins = [round(f * period) for f in rec["multisine"]["frequencies"]]
+    data = arrays(rec)
+    t0 = time.perf_counter()
+    fit, _, _ = estimate(data, ctrl, ts, r, n, bins, "lm")
+    t1 = time.perf_counter()
+    whole(fit.x, data, ctrl, ts, r, n)
+    t2 = time.perf_counter()
+    print(json.dumps({"estimate": t1 - t0, "whole": t2 - t0}))
+
+
+def peer_cold(experiment):
+    out = subprocess.run([sys.executable, __file__, "--experiment", str(experiment), "--first-call"],
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def ours(ballbot, experiment):
     with tempfile.TemporaryDirectory() as out:
         params = pathlib.Path(out) / "p.toml"
@@ -246,7 +275,12 @@ def main():
     ap.add_argument("--method", default="all", choices=["all", "trf", "lm", "dogbox"],
                     help="least_squares' method for the peer (all: each, the fastest gives the ratio)")
     ap.add_argument("--whole", action="store_true", help="also time the whole identification")
+    ap.add_argument("--cold", action="store_true",
+                    help="also time the peer's first call in a fresh interpreter, as ours runs")
+    ap.add_argument("--first-call", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.first_call:
+        return first_call(pathlib.Path(args.experiment))
     experiment = pathlib.Path(args.experiment)
     exp = json.loads(experiment.read_text())
     rec = exp["planes"][0]
@@ -274,6 +308,12 @@ def main():
             fit_w, _, _ = estimate(data, ctrl, ts, r, n, bins, methods[0])
             fits, _ = whole(fit_w.x, data, ctrl, ts, r, n)
             peer_whole.append(time.perf_counter() - t0)
+
+    cold_runs, cold_peer = [], []
+    if args.cold:
+        for _ in range(args.repeat):
+            cold_runs.append(ours(args.ballbot, experiment))
+            cold_peer.append(peer_cold(experiment))
 
     mine = runs[0]
     p_ours, sd_ours = np.array(mine["p"]), np.array(mine["p_sigma"])
@@ -310,6 +350,15 @@ def main():
               f"(validation fits {fits[0]:.2f} / {fits[1]:.2f} / {fits[2]:.2f} %, ours "
               f"{mine['fit_percent']['tilt']:.2f} / {mine['fit_percent']['pos_rate']:.2f} / "
               f"{mine['fit_percent']['tilt_rate']:.2f} %); ratio ours / peer {ours_all / t_whole:.3f}")
+    if args.cold:
+        ours_fit_c = statistics.median(i["fit_seconds"] for i in cold_runs)
+        ours_all_c = statistics.median(i["seconds"] for i in cold_runs)
+        peer_fit_c = statistics.median(c["estimate"] for c in cold_peer)
+        peer_all_c = statistics.median(c["whole"] for c in cold_peer)
+        print(f"first call in a fresh process, both: estimate ours {ours_fit_c * 1e3:.2f} ms, peer (lm) "
+              f"{peer_fit_c * 1e3:.2f} ms, ratio {ours_fit_c / peer_fit_c:.3f}; whole ours "
+              f"{ours_all_c * 1e3:.2f} ms, peer {peer_all_c * 1e3:.2f} ms, ratio {ours_all_c / peer_all_c:.3f}")
+
 
 if __name__ == "__main__":
     sys.exit(main())

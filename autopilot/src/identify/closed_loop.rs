@@ -38,10 +38,41 @@ pub fn simulate(
     segment: Segment,
     out: &mut [Outputs],
 ) {
+    let len = segment.len.min(out.len());
+    let segment = Segment { len, ..segment };
+    simulate_each(
+        p,
+        &[(*x0, tilt_offset)],
+        record,
+        controller,
+        ts,
+        radius,
+        segment,
+        |i, [o]| out[i] = o,
+    );
+}
+
+/// [`simulate`] from `K` starts `(x0, tilt_offset)` at once, in one pass over the segment:
+/// `write(i, outputs)` gets sample `i`'s outputs of each. Each start's outputs are those
+/// [`simulate`] gives it, bit for bit; the `K` recursions run side by side, where one alone
+/// waits on its own chain of products (3-4x the throughput for 5). Returns whether the
+/// command limit clipped a command of any of them: until it does, the outputs are affine in
+/// the start.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_each<const K: usize>(
+    p: &[f64; 8],
+    starts: &[([f64; 3], f64); K],
+    record: &PlaneRecord,
+    controller: &LoopRecord,
+    ts: f64,
+    radius: f64,
+    segment: Segment,
+    mut write: impl FnMut(usize, [Outputs; K]),
+) -> bool {
     let d = PlanarModel::new(*p).discretize(ts);
     let k = &controller.k;
     let before = segment.start.saturating_sub(1);
-    let (mut u_prev, mut integral, mut e_prev) = if segment.start > 0 {
+    let (u_prev0, integral0, e_prev0) = if segment.start > 0 {
         (
             record.u[before],
             record.integral[before],
@@ -50,31 +81,42 @@ pub fn simulate(
     } else {
         (0.0, 0.0, 0.0)
     };
-    let mut x = V4::new(0.0, x0[0], x0[1], x0[2]);
+    let mut u_prev = [u_prev0; K];
+    let mut integral = [integral0; K];
+    let mut e_prev = [e_prev0; K];
+    let mut x = starts.map(|(x0, _)| V4::new(0.0, x0[0], x0[1], x0[2]));
+    let offset = starts.map(|(_, offset)| offset);
     // The trackball's last reading of the surface position, consistent with x0's speed.
-    let mut surface_prev = (x[0] - radius * x[1]) - ts * (x[2] - radius * x[3]);
-    for (i, o) in out.iter_mut().enumerate().take(segment.len) {
-        let sample = segment.start + i;
-        let surface = x[0] - radius * x[1];
-        let speed = (surface - surface_prev) / ts + radius * x[3];
-        surface_prev = surface;
-        let tilt = x[1] + tilt_offset;
-        *o = [tilt, speed, x[3]];
-        let error =
-            k[0] * x[0] + k[1] * tilt + (k[2] - 1.0) * speed + k[3] * x[3] + record.d[sample];
-        let u = match controller.inner {
-            InnerRecord::Pid { kp, ki, kd } => {
-                integral += error * ts;
-                let u = kp * error + ki * integral + kd * (error - e_prev) / ts;
-                e_prev = error;
-                u
-            }
-            InnerRecord::P { kp } => kp * error,
+    let mut surface_prev = x.map(|x| (x[0] - radius * x[1]) - ts * (x[2] - radius * x[3]));
+    let drive = &record.d[segment.start..segment.start + segment.len];
+    let mut clipped = false;
+    for (i, &drive) in drive.iter().enumerate() {
+        let mut outputs = [[0.0; 3]; K];
+        for j in 0..K {
+            let xj = x[j];
+            let surface = xj[0] - radius * xj[1];
+            let speed = (surface - surface_prev[j]) / ts + radius * xj[3];
+            surface_prev[j] = surface;
+            let tilt = xj[1] + offset[j];
+            outputs[j] = [tilt, speed, xj[3]];
+            let error = k[0] * xj[0] + k[1] * tilt + (k[2] - 1.0) * speed + k[3] * xj[3] + drive;
+            let u = match controller.inner {
+                InnerRecord::Pid { kp, ki, kd } => {
+                    integral[j] += error * ts;
+                    let u = kp * error + ki * integral[j] + kd * (error - e_prev[j]) / ts;
+                    e_prev[j] = error;
+                    u
+                }
+                InnerRecord::P { kp } => kp * error,
+            };
+            clipped |= u.abs() > controller.u_max;
+            let u = u.clamp(-controller.u_max, controller.u_max);
+            x[j] = d.a * xj + d.b * u_prev[j];
+            u_prev[j] = u;
         }
-        .clamp(-controller.u_max, controller.u_max);
-        x = d.a * x + d.b * u_prev;
-        u_prev = u;
+        write(i, outputs);
     }
+    clipped
 }
 
 /// The measured outputs of a record, `[tilt, pos', tilt']` per sample.

@@ -71,7 +71,7 @@ pub fn estimate_from_spectrum(
     }
     let spectra: Vec<([Complex<f64>; 3], Complex<f64>)> = bins
         .iter()
-        .map(|&b| (spectrum.y[b], spectrum.u_delayed[b]))
+        .map(|&b| (spectrum.y(b), spectrum.u_delayed(b)))
         .collect();
     let mut ad = Matrix4::<f64>::identity();
     for row in 0..3 {

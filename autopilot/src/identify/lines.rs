@@ -31,6 +31,27 @@ pub const NEIGHBOURS: usize = 10;
 /// of the record's transient); 2, as the local polynomial method usually takes it.
 pub const DEGREE: usize = 2;
 
+/// The noise bins beside the line `bin` of the excited `bins` of a period of `n` samples: up to
+/// [`NEIGHBOURS`] on each side, neither DC nor Nyquist, no other line.
+fn beside(bin: usize, bins: &[usize], n: usize) -> impl Iterator<Item = usize> + '_ {
+    let lo = bin.saturating_sub(NEIGHBOURS).max(1);
+    let hi = (bin + NEIGHBOURS).min(n / 2 - 1);
+    (lo..=hi).filter(move |b| !bins.contains(b))
+}
+
+/// The bins of a period's DFT that [`LineData::from_spectrum`] reads for the lines `bins`
+/// (those below `n / 2`): each line and the bins beside it, sorted, once each.
+pub fn bins_read(bins: &[usize], n: usize) -> Vec<usize> {
+    let mut read: Vec<usize> = bins
+        .iter()
+        .filter(|&&b| b < n / 2)
+        .flat_map(|&b| std::iter::once(b).chain(beside(b, bins, n)))
+        .collect();
+    read.sort_unstable();
+    read.dedup();
+    read
+}
+
 /// One period's DFTs at the excited lines.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LineData {
@@ -142,18 +163,15 @@ impl LineData {
             if bin >= n / 2 {
                 return None;
             }
-            let lo = bin.saturating_sub(NEIGHBOURS).max(1);
-            let hi = (bin + NEIGHBOURS).min(n / 2 - 1);
-            let beside: Vec<(f64, [C64; 3])> = (lo..=hi)
-                .filter(|b| !bins.contains(b))
+            let beside: Vec<(f64, [C64; 3])> = beside(bin, bins, n)
                 .map(|b| {
                     let offset = (b as f64 - bin as f64) / NEIGHBOURS as f64;
-                    (offset, spectrum.y[b])
+                    (offset, spectrum.y(b))
                 })
                 .collect();
             let local = LocalPolynomial::fit(&beside)?;
-            let yk = spectrum.y[bin];
-            data.d.push(spectrum.d[bin]);
+            let yk = spectrum.y(bin);
+            data.d.push(spectrum.d(bin));
             data.y
                 .push(std::array::from_fn(|c| yk[c] - local.at_line[c]));
             data.transient.push(local.at_line);

@@ -263,66 +263,87 @@ impl Problem<'_> {
     }
 
     /// The initial state and tilt offset `[x0, offset]` that best fit the estimation segment
-    /// with `p` held, from `guess`. The simulation is linear in them while the controller's
-    /// clamp stays off, so one Gauss-Newton step from `guess` (its Jacobian from four
-    /// simulations) is the least-squares answer: the residuals at it are checked against the
-    /// linear prediction, and Levenberg-Marquardt takes over from it when they differ (the
-    /// clamp acted). `None` when the simulation is not finite.
-    fn held_state(&mut self, p: &[f64; 8], guess: [f64; 4]) -> Option<[f64; 4]> {
-        let n_res = self.residual_count();
-        let mut base = vec![0.0; n_res];
-        let run = |problem: &mut Self, v: &[f64; 4], out: &mut [f64]| {
-            problem.residuals(p, &[v[0], v[1], v[2]], v[3], out)
-        };
-        if !run(self, &guess, &mut base) {
+    /// with `p` held, from `guess`, and whether the command limit clipped. The simulation is
+    /// affine in them while the limit clips nothing, so one Gauss-Newton step from `guess` (its
+    /// Jacobian from four more simulations, all five in one pass, the normal equations summed
+    /// as they run) is the least-squares answer, if the limit clips nothing at the answer
+    /// either: the caller checks that ([`Problem::held_state`], or the validation's
+    /// simulation) and else fits by [`Problem::held_fit`]. `None` when the simulation is not
+    /// finite.
+    fn held_step(&mut self, p: &[f64; 8], guess: [f64; 4]) -> Option<([f64; 4], bool)> {
+        if !PlanarModel::new(*p).is_usable() {
             return None;
         }
-        let mut columns = vec![vec![0.0; n_res]; 4];
-        for (j, column) in columns.iter_mut().enumerate() {
-            let h = 1e-5 * guess[j].abs().max(1e-3);
+        let h: [f64; 4] = std::array::from_fn(|j| 1e-5 * guess[j].abs().max(1e-3));
+        let starts: [([f64; 3], f64); 5] = std::array::from_fn(|t| {
             let mut v = guess;
-            v[j] += h;
-            if !run(self, &v, column) {
-                return None;
+            if t > 0 {
+                v[t - 1] += h[t - 1];
             }
-            for (c, b) in column.iter_mut().zip(&base) {
-                *c = (*c - b) / h;
-            }
-        }
+            ([v[0], v[1], v[2]], v[3])
+        });
         let mut normal = nalgebra::Matrix4::<f64>::zeros();
         let mut rhs = nalgebra::Vector4::<f64>::zeros();
-        for i in 0..4 {
-            for j in i..4 {
-                let dot: f64 = columns[i].iter().zip(&columns[j]).map(|(a, b)| a * b).sum();
-                normal[(i, j)] = dot;
-                normal[(j, i)] = dot;
-            }
-            rhs[i] = -columns[i]
-                .iter()
-                .zip(&base)
-                .map(|(a, b)| a * b)
-                .sum::<f64>();
-        }
-        let step = minimum_norm_step(&normal, &rhs);
-        let mut answer = guess;
-        if let Some(step) = step {
-            for j in 0..4 {
-                answer[j] += step[j];
-            }
-            let mut at = vec![0.0; n_res];
-            if run(self, &answer, &mut at) {
-                let scale = at.iter().fold(1.0_f64, |m, v| m.max(v.abs()));
-                let linear = at.iter().enumerate().all(|(i, r)| {
-                    let predicted = base[i] + (0..4).map(|j| columns[j][i] * step[j]).sum::<f64>();
-                    (r - predicted).abs() <= 1e-6 * scale
-                });
-                if linear {
-                    return Some(answer);
+        let (skip, measured, scale) = (self.skip, &self.measured, self.scale);
+        let clipped = closed_loop::simulate_each(
+            p,
+            &starts,
+            self.record,
+            &self.controller,
+            self.ts,
+            self.radius,
+            self.estimation,
+            |i, outputs| {
+                if i < skip {
+                    return;
                 }
-            }
+                let m = measured[i];
+                for c in 0..3 {
+                    let base = (outputs[0][c] - m[c]) / scale[c];
+                    let column = nalgebra::Vector4::from_fn(|j, _| {
+                        ((outputs[j + 1][c] - m[c]) / scale[c] - base) / h[j]
+                    });
+                    normal += column * column.transpose();
+                    rhs -= column * base;
+                }
+            },
+        );
+        if !normal.iter().chain(rhs.iter()).all(|v| v.is_finite()) {
+            return None;
         }
-        let fit = lm::levenberg_marquardt(&answer, n_res, 10, |v, out| {
-            run(self, &[v[0], v[1], v[2], v[3]], out)
+        Some(match minimum_norm_step(&normal, &rhs) {
+            Some(step) => (std::array::from_fn(|j| guess[j] + step[j]), clipped),
+            None => (guess, true),
+        })
+    }
+
+    /// [`Problem::held_step`], checked: the answer when the limit clipped nothing there nor at
+    /// the answer, else [`Problem::held_fit`].
+    fn held_state(&mut self, p: &[f64; 8], guess: [f64; 4]) -> Option<[f64; 4]> {
+        let (answer, clipped) = self.held_step(p, guess)?;
+        let clipped_at_answer = closed_loop::simulate_each(
+            p,
+            &[([answer[0], answer[1], answer[2]], answer[3])],
+            self.record,
+            &self.controller,
+            self.ts,
+            self.radius,
+            self.estimation,
+            |_, _| {},
+        );
+        if clipped || clipped_at_answer {
+            self.held_fit(p, guess)
+        } else {
+            Some(answer)
+        }
+    }
+
+    /// The initial state and offset with `p` held by Levenberg-Marquardt from `guess` (where
+    /// the command limit clipped: the simulation is not affine in them then).
+    fn held_fit(&mut self, p: &[f64; 8], guess: [f64; 4]) -> Option<[f64; 4]> {
+        let n_res = self.residual_count();
+        let fit = lm::levenberg_marquardt(&guess, n_res, 10, |v, out| {
+            self.residuals(p, &[v[0], v[1], v[2]], v[3], out)
         });
         fit.cost
             .is_finite()
@@ -412,8 +433,16 @@ pub fn identify_plane(
         }
     }
     let bins = multisine.bins(experiment.period);
-    let dft = spectrum::RealDft::new(period_samples);
-    let spectrum = spectrum::PeriodSpectrum::with(&dft, record, 0);
+    // The bins the initial estimate and the lines fit read (the lines and the noise beside).
+    let read = {
+        let mut read = lines::bins_read(&bins, period_samples);
+        read.extend(bins.iter().filter(|&&b| b <= period_samples / 2));
+        read.sort_unstable();
+        read.dedup();
+        read
+    };
+    let spectrum =
+        spectrum::PeriodSpectrum::with(&spectrum::BinDft::at(period_samples, &read), record, 0);
     let p_initial = match initial {
         Some(p) => p,
         None => initial::estimate_from_spectrum(&spectrum, &bins, ts)
@@ -509,41 +538,46 @@ pub fn identify_plane(
     let p_sigma = covariance.map(|cov| frequency_fit::standard_deviations(&cov));
     let fit_seconds = started.elapsed().as_secs_f64();
     let mut problem = simulation_problem.unwrap_or_else(new_problem);
-    let (x0, offset) = match state {
-        Some(state) => state,
-        None => {
-            // The initial state and offset for the validation's simulation, p held.
-            let held = problem
-                .held_state(&p, [x0[0], x0[1], x0[2], offset0])
-                .ok_or_else(|| {
-                    IdentifyError::Diverged("the simulation error is not finite".into())
-                })?;
-            ([held[0], held[1], held[2]], held[3])
-        }
-    };
-
     // Validation: a pure simulation of both periods from the estimated initial state.
     let whole = Segment {
         start: 1,
         len: need - 1,
     };
     let measured_all = measured(record, whole);
+    // The outputs, and whether the command limit clipped.
     let simulate_all = |p: &[f64; 8], x0: &[f64; 3], offset: f64| {
         let mut out = vec![[0.0; 3]; whole.len];
-        simulate(
+        let clipped = closed_loop::simulate_each(
             p,
-            x0,
-            offset,
+            &[(*x0, offset)],
             record,
             &controller,
             ts,
             experiment.ball_radius,
             whole,
-            &mut out,
+            |i, [o]| out[i] = o,
         );
-        out
+        (out, clipped)
     };
-    let simulated = simulate_all(&p, &x0, offset);
+    let (x0, offset, simulated) = match state {
+        Some((x0, offset)) => (x0, offset, simulate_all(&p, &x0, offset).0),
+        None => {
+            // The initial state and offset with p held; the validation's simulation (from the
+            // estimation segment's first sample on) is the held step's check.
+            let not_finite =
+                || IdentifyError::Diverged("the simulation error is not finite".into());
+            let guess = [x0[0], x0[1], x0[2], offset0];
+            let (step, clipped) = problem.held_step(&p, guess).ok_or_else(not_finite)?;
+            let (simulated, clipped_here) = simulate_all(&p, &[step[0], step[1], step[2]], step[3]);
+            if clipped || clipped_here {
+                let held = problem.held_fit(&p, guess).ok_or_else(not_finite)?;
+                let x0 = [held[0], held[1], held[2]];
+                (x0, held[3], simulate_all(&p, &x0, held[3]).0)
+            } else {
+                ([step[0], step[1], step[2]], step[3], simulated)
+            }
+        }
+    };
     let v = validation.start - whole.start;
     let fit_percent = fits(&measured_all[v..], &simulated[v..]);
     if !(fit_percent.min().is_finite() && fit_percent.min() > -100.0) {
@@ -556,11 +590,10 @@ pub fn identify_plane(
         let held = problem
             .held_state(&tp, [x0[0], x0[1], x0[2], offset])
             .unwrap_or([x0[0], x0[1], x0[2], offset]);
-        let sim = simulate_all(&tp, &[held[0], held[1], held[2]], held[3]);
+        let (sim, _) = simulate_all(&tp, &[held[0], held[1], held[2]], held[3]);
         fits(&measured_all[v..], &sim[v..])
     });
     let lines = line_checks(
-        &dft,
         record,
         &simulated[v..],
         validation,
@@ -617,7 +650,6 @@ pub fn identify_plane(
 }
 
 fn line_checks(
-    dft: &spectrum::RealDft,
     record: &PlaneRecord,
     simulated_validation: &[Outputs],
     seg: Segment,
@@ -625,6 +657,7 @@ fn line_checks(
     hz: &[f64; 5],
 ) -> Vec<LineCheck> {
     let n = seg.len;
+    let dft = spectrum::BinDft::at(n, bins);
     let x = &record.x[seg.start..seg.start + n];
     let (d, tilt) = dft.pair(
         record.d[seg.start..seg.start + n].iter().copied(),
@@ -634,12 +667,13 @@ fn line_checks(
     let sim = &simulated_validation[..n];
     let (sim_tilt, sim_speed) = dft.pair(sim.iter().map(|s| s[0]), sim.iter().map(|s| s[1]));
     let (sim_rate, _) = dft.pair(sim.iter().map(|s| s[2]), std::iter::repeat(0.0));
-    bins.iter()
-        .zip(hz)
-        .map(|(&bin, &f)| LineCheck {
+    // The values are in the order of `bins`.
+    hz.iter()
+        .enumerate()
+        .map(|(i, &f)| LineCheck {
             hz: f,
-            measured: [tilt[bin], speed[bin], rate[bin]].map(|v| (v / d[bin]).norm()),
-            model: [sim_tilt[bin], sim_speed[bin], sim_rate[bin]].map(|v| (v / d[bin]).norm()),
+            measured: [tilt[i], speed[i], rate[i]].map(|v| (v / d[i]).norm()),
+            model: [sim_tilt[i], sim_speed[i], sim_rate[i]].map(|v| (v / d[i]).norm()),
         })
         .collect()
 }
@@ -745,7 +779,121 @@ pub fn identify(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Core;
     use nalgebra::{Matrix4, Vector4};
+
+    /// 15 s of the default plant's closed loop, driven by two sines, from a known initial
+    /// state and tilt offset, its outputs recorded exactly; the controller's commands limited
+    /// to `u_max`.
+    fn recorded(truth: [f64; 4], u_max: f64) -> (PlaneRecord, [f64; 8], f64) {
+        let params = Params::default();
+        let ts = params.loop_period();
+        let plant = hal::Plant::new(hal::PlantParams::default(), 0);
+        let p = plant.linearize().paper_parameters();
+        let radius = hal::PlantParams::default().ball.radius;
+        let core = Core::new(params);
+        let n = (15.0 / ts) as usize;
+        let mut record = PlaneRecord {
+            plane: "y".into(),
+            controller: Some(experiment::LoopRecord::of_loop(
+                &core.balance_gains(),
+                u_max,
+            )),
+            d: (0..n)
+                .map(|k| {
+                    let t = k as f64 * ts;
+                    0.01 * (2.0 * std::f64::consts::PI * 0.43 * t).sin()
+                        + 0.005 * (2.0 * std::f64::consts::PI * 1.7 * t).sin()
+                })
+                .collect(),
+            x: vec![[0.0; 4]; n],
+            u: vec![0.0; n],
+            error: vec![0.0; n],
+            integral: vec![0.0; n],
+            ..PlaneRecord::default()
+        };
+        let segment = Segment {
+            start: 1,
+            len: n - 1,
+        };
+        let mut out = vec![[0.0; 3]; n - 1];
+        let controller = record.controller.unwrap();
+        simulate(
+            &p,
+            &[truth[0], truth[1], truth[2]],
+            truth[3],
+            &record,
+            &controller,
+            ts,
+            radius,
+            segment,
+            &mut out,
+        );
+        for (i, o) in out.iter().enumerate() {
+            record.x[i + 1] = [0.0, o[0], o[1], o[2]];
+        }
+        (record, p, ts)
+    }
+
+    fn problem(record: &PlaneRecord, ts: f64) -> Problem<'_> {
+        let estimation = Segment {
+            start: 1,
+            len: record.len() - 1,
+        };
+        let measured = measured(record, estimation);
+        let scale = [0, 1, 2].map(|c| std_dev(measured.iter().map(|m| m[c])).max(1e-9));
+        Problem {
+            record,
+            controller: record.controller.unwrap(),
+            ts,
+            radius: hal::PlantParams::default().ball.radius,
+            estimation,
+            skip: (1.0 / ts) as usize,
+            measured,
+            scale,
+            scratch: vec![[0.0; 3]; record.len()],
+        }
+    }
+
+    #[test]
+    fn the_held_fit_recovers_the_initial_state_and_offset_with_the_limit_clipping_or_not() {
+        let truth = [0.02, 0.05, -0.1, 0.004];
+        let guess = [0.0, 0.0, 0.0, 0.0];
+        // Unclipped: one Gauss-Newton step is exact. Clipped (the start asks for more than 400
+        // steps/s, the most it asks being under 500): Levenberg-Marquardt does the fit.
+        for (u_max, clips) in [(1e9, false), (400.0, true)] {
+            let (record, p, ts) = recorded(truth, u_max);
+            let mut problem = problem(&record, ts);
+            let controller = problem.controller;
+            let clipped = closed_loop::simulate_each(
+                &p,
+                &[([truth[0], truth[1], truth[2]], truth[3])],
+                &record,
+                &controller,
+                ts,
+                problem.radius,
+                problem.estimation,
+                |_, _| {},
+            );
+            assert_eq!(clipped, clips, "u_max {u_max}");
+            let held = problem.held_state(&p, guess).expect("a fit");
+            assert!(
+                (held[3] - truth[3]).abs() < 1e-6 * truth[3].abs(),
+                "u_max {u_max}: offset {} against {}",
+                held[3],
+                truth[3]
+            );
+            let mut r = vec![0.0; problem.residual_count()];
+            assert!(problem.residuals(&p, &[held[0], held[1], held[2]], held[3], &mut r));
+            let rms = (r.iter().map(|v| v * v).sum::<f64>() / r.len() as f64).sqrt();
+            // Not zero: the step leaves alone the share of a fast mode that has died out within
+            // the skipped first second (what is left of it is 3e-5 of the outputs' sd here).
+            assert!(
+                rms < 1e-4,
+                "u_max {u_max}: residual rms {rms} (of the outputs' sd)"
+            );
+        }
+    }
 
     #[test]
     fn the_held_step_solves_what_the_data_determine_and_leaves_the_rest() {

@@ -1,8 +1,15 @@
-//! The DFT of one excitation period of a record, every bin at once: one FFT (rustfft) of `d`,
-//! of each measured output (tilt, pos', tilt') and of the delayed command `u(k-1)`. The lines
-//! and the bins beside them ([`super::lines`]) and the initial estimate ([`super::initial`])
-//! read their bins from it; a period of 20,000 samples costs three FFTs (two real sequences
-//! in each) instead of one pass over the period per bin.
+//! The DFT of one excitation period of a record at the bins identification reads: of `d`, of
+//! each measured output (tilt, pos', tilt') and of the delayed command `u(k-1)`, two real
+//! sequences in each complex transform. The lines and the bins beside them ([`super::lines`])
+//! and the initial estimate ([`super::initial`]) read their bins from it.
+//!
+//! They want about a hundred bins of a period of 20,000 samples, all below a tenth of the
+//! Nyquist frequency. With `n = m l` the DFT decimated in time, `X_k = sum_r W_n^{k r}
+//! X^(r)_{k mod l}` over the `m` sequences `x^(r)_q = x_{m q + r}`, gives them from `m`
+//! transforms of `l` points (planned in microseconds, in cache) and `2 m` complex products per
+//! bin, where the whole period's transform is planned in 0.6 ms and run in 0.3 ms per pair in
+//! a fresh process. A length with no divisor in `[MIN_BLOCK, MAX_BLOCK]` takes the whole
+//! transform.
 
 use std::sync::Arc;
 
@@ -11,23 +18,84 @@ use rustfft::{Fft, FftPlanner};
 use super::experiment::PlaneRecord;
 use super::frequency_response::C64;
 
-/// DFTs of real sequences of `n` samples, bins `0..=n/2`, two sequences per complex FFT.
-pub struct RealDft {
+/// The shortest and longest block of the decimated transform.
+const MIN_BLOCK: usize = 64;
+const MAX_BLOCK: usize = 1024;
+
+/// The DFT of real sequences of `n` samples at a set of bins (each at most `n / 2`), two
+/// sequences per complex transform.
+pub struct BinDft {
     n: usize,
-    fft: Arc<dyn Fft<f64>>,
+    bins: Vec<usize>,
+    plan: Plan,
 }
 
-impl RealDft {
-    /// For sequences of `n` samples.
-    pub fn new(n: usize) -> Self {
+enum Plan {
+    /// The whole period's transform.
+    Whole(Arc<dyn Fft<f64>>),
+    /// `m` transforms of `l` points, `step[i] = W_n^{bins[i]}`.
+    Decimated {
+        m: usize,
+        l: usize,
+        fft: Arc<dyn Fft<f64>>,
+        step: Vec<C64>,
+    },
+}
+
+impl BinDft {
+    /// Every bin `0..=n/2`.
+    pub fn all(n: usize) -> Self {
         Self {
             n,
-            fft: FftPlanner::<f64>::new().plan_fft_forward(n),
+            bins: (0..=n / 2).collect(),
+            plan: Plan::Whole(FftPlanner::<f64>::new().plan_fft_forward(n)),
         }
     }
 
-    /// The DFTs of `a` and `b` (the first `n` values of each) from one FFT of `a + j b`:
-    /// `A_k = (Z_k + conj Z_{n-k}) / 2`, `B_k = (Z_k - conj Z_{n-k}) / 2j`.
+    /// The bins `bins` (each at most `n / 2`; in the order given).
+    ///
+    /// # Panics
+    /// When a bin is past `n / 2` (a caller's error: those bins mirror the ones below).
+    pub fn at(n: usize, bins: &[usize]) -> Self {
+        assert!(
+            bins.iter().all(|&b| b <= n / 2),
+            "a bin past n / 2 = {} in {bins:?}",
+            n / 2
+        );
+        let block = (MIN_BLOCK..=MAX_BLOCK.min(n))
+            .rev()
+            .find(|&l| n.is_multiple_of(l));
+        let plan = match block {
+            // The whole transform when the bins are many (the products would cost more).
+            Some(l) if bins.len() * (n / l) <= 2 * n => Plan::Decimated {
+                m: n / l,
+                l,
+                fft: FftPlanner::<f64>::new().plan_fft_forward(l),
+                step: bins
+                    .iter()
+                    .map(|&k| {
+                        let w = -2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                        C64::new(w.cos(), w.sin())
+                    })
+                    .collect(),
+            },
+            _ => Plan::Whole(FftPlanner::<f64>::new().plan_fft_forward(n)),
+        };
+        Self {
+            n,
+            bins: bins.to_vec(),
+            plan,
+        }
+    }
+
+    /// The bins, in the order of [`BinDft::pair`]'s values.
+    pub fn bins(&self) -> &[usize] {
+        &self.bins
+    }
+
+    /// The DFTs at the bins of `a` and `b` (the first `n` values of each; zeros past their
+    /// end) from one complex transform of `z = a + j b`: `A_k = (Z_k + conj Z_{n-k}) / 2`,
+    /// `B_k = (Z_k - conj Z_{n-k}) / 2j`.
     pub fn pair(
         &self,
         a: impl Iterator<Item = f64>,
@@ -36,42 +104,71 @@ impl RealDft {
         let n = self.n;
         let mut z: Vec<C64> = a.zip(b).take(n).map(|(a, b)| C64::new(a, b)).collect();
         z.resize(n, C64::new(0.0, 0.0));
-        self.fft.process(&mut z);
-        let half = n / 2 + 1;
-        let mut first = Vec::with_capacity(half);
-        let mut second = Vec::with_capacity(half);
-        for k in 0..half {
-            let (zk, zm) = (z[k], z[(n - k) % n].conj());
-            first.push((zk + zm) * 0.5);
-            second.push((zk - zm) * C64::new(0.0, -0.5));
-        }
-        (first, second)
+        // Z_k and Z_{n-k} at each bin.
+        let (plus, minus): (Vec<C64>, Vec<C64>) = match &self.plan {
+            Plan::Whole(fft) => {
+                fft.process(&mut z);
+                self.bins.iter().map(|&k| (z[k], z[(n - k) % n])).unzip()
+            }
+            Plan::Decimated { m, l, fft, step } => {
+                let (m, l) = (*m, *l);
+                let zero = C64::new(0.0, 0.0);
+                let mut plus = vec![zero; self.bins.len()];
+                let mut minus = vec![zero; self.bins.len()];
+                // W_n^{k r} for each bin, advanced one r at a time.
+                let mut twiddle = vec![C64::new(1.0, 0.0); self.bins.len()];
+                let mut block = vec![zero; l];
+                let mut scratch = vec![zero; fft.get_inplace_scratch_len()];
+                for r in 0..m {
+                    for (q, v) in block.iter_mut().enumerate() {
+                        *v = z[m * q + r];
+                    }
+                    fft.process_with_scratch(&mut block, &mut scratch);
+                    for (i, &k) in self.bins.iter().enumerate() {
+                        let w = twiddle[i];
+                        plus[i] += w * block[k % l];
+                        // W_n^{(n-k) r} = conj W_n^{k r}, (n - k) mod l = (l - k mod l) mod l.
+                        minus[i] += w.conj() * block[(l - k % l) % l];
+                        twiddle[i] = w * step[i];
+                    }
+                }
+                (plus, minus)
+            }
+        };
+        plus.iter()
+            .zip(&minus)
+            .map(|(&zk, &zm)| {
+                let zm = zm.conj();
+                ((zk + zm) * 0.5, (zk - zm) * C64::new(0.0, -0.5))
+            })
+            .unzip()
     }
 }
 
-/// The unnormalised DFT `sum_t v_t e^{-j 2 pi k t / n}` of one period, bins `0..=n/2`.
+/// The unnormalised DFT `sum_t v_t e^{-j 2 pi k t / n}` of one period at a set of bins.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PeriodSpectrum {
     /// Samples in the period.
     pub n: usize,
+    /// For each bin `0..=n/2`, its place in the values (`u32::MAX`: not computed).
+    index: Vec<u32>,
     /// `D_k`.
-    pub d: Vec<C64>,
+    d: Vec<C64>,
     /// `Y_k` of tilt, pos', tilt'.
-    pub y: Vec<[C64; 3]>,
+    y: Vec<[C64; 3]>,
     /// The DFT of `u(k-1)` (the plant's input, one sample of delay; `u(start-1)` is taken as
     /// `u(start)` at the record's first sample).
-    pub u_delayed: Vec<C64>,
+    u_delayed: Vec<C64>,
 }
 
 impl PeriodSpectrum {
-    /// The period of `n` samples starting at `start`; the record must hold them.
+    /// Every bin of the period of `n` samples starting at `start`; the record must hold them.
     pub fn of(record: &PlaneRecord, start: usize, n: usize) -> Self {
-        Self::with(&RealDft::new(n), record, start)
+        Self::with(&BinDft::all(n), record, start)
     }
 
-    /// [`PeriodSpectrum::of`] with a planned transform of the period's length (planning one
-    /// costs as much as two transforms).
-    pub fn with(dft: &RealDft, record: &PlaneRecord, start: usize) -> Self {
+    /// The bins of `dft` of the period of its length starting at `start`.
+    pub fn with(dft: &BinDft, record: &PlaneRecord, start: usize) -> Self {
         let n = dft.n;
         let x = &record.x[start..start + n];
         let (d, tilt) = dft.pair(
@@ -86,7 +183,42 @@ impl PeriodSpectrum {
         let y = (0..tilt.len())
             .map(|k| [tilt[k], speed[k], rate[k]])
             .collect();
-        Self { n, d, y, u_delayed }
+        let mut index = vec![u32::MAX; n / 2 + 1];
+        for (i, &b) in dft.bins.iter().enumerate() {
+            index[b] = i as u32;
+        }
+        Self {
+            n,
+            index,
+            d,
+            y,
+            u_delayed,
+        }
+    }
+
+    fn slot(&self, bin: usize) -> usize {
+        match self.index.get(bin) {
+            Some(&i) if i != u32::MAX => i as usize,
+            _ => panic!("bin {bin} of the period's DFT was not computed"),
+        }
+    }
+
+    /// `D_k`.
+    ///
+    /// # Panics
+    /// When the bin was not computed (a caller's error).
+    pub fn d(&self, bin: usize) -> C64 {
+        self.d[self.slot(bin)]
+    }
+
+    /// `Y_k` of tilt, pos', tilt' (panics as [`PeriodSpectrum::d`]).
+    pub fn y(&self, bin: usize) -> [C64; 3] {
+        self.y[self.slot(bin)]
+    }
+
+    /// The DFT of `u(k-1)` (panics as [`PeriodSpectrum::d`]).
+    pub fn u_delayed(&self, bin: usize) -> C64 {
+        self.u_delayed[self.slot(bin)]
     }
 }
 
@@ -110,16 +242,20 @@ mod tests {
         let start = 2;
         let s = PeriodSpectrum::of(&record, start, n);
         assert_eq!(s.d.len(), n / 2 + 1);
+        let picked = PeriodSpectrum::with(&BinDft::at(n, &[500, 43, 1]), &record, start);
+        for bin in [1, 43, 500] {
+            assert_eq!(picked.y(bin), s.y(bin));
+        }
         let close = |a: C64, b: C64| (a - b).norm() < 1e-9 * b.norm().max(1.0);
         for bin in [0, 1, 43, 250, 499, 500] {
             let d = dft(record.d[start..start + n].iter().copied(), bin, n);
-            assert!(close(s.d[bin], d), "d at {bin}: {} vs {d}", s.d[bin]);
+            assert!(close(s.d(bin), d), "d at {bin}: {} vs {d}", s.d(bin));
             for c in 0..3 {
                 let y = dft(record.x[start..start + n].iter().map(|x| x[c + 1]), bin, n);
-                assert!(close(s.y[bin][c], y), "y{c} at {bin}");
+                assert!(close(s.y(bin)[c], y), "y{c} at {bin}");
             }
             let u = dft(record.u[start - 1..start - 1 + n].iter().copied(), bin, n);
-            assert!(close(s.u_delayed[bin], u), "u at {bin}");
+            assert!(close(s.u_delayed(bin), u), "u at {bin}");
         }
     }
 
@@ -128,7 +264,7 @@ mod tests {
         let n = 999;
         let a: Vec<f64> = (0..n).map(|k| ((k * 17) % 7) as f64).collect();
         let b: Vec<f64> = (0..n).map(|k| ((k * 5) % 13) as f64 - 6.0).collect();
-        let (fa, fb) = RealDft::new(n).pair(a.iter().copied(), b.iter().copied());
+        let (fa, fb) = BinDft::all(n).pair(a.iter().copied(), b.iter().copied());
         assert_eq!(fa.len(), 500);
         for bin in [0, 1, 321, 499] {
             let (da, db) = (
@@ -138,5 +274,52 @@ mod tests {
             assert!((fa[bin] - da).norm() < 1e-9 * da.norm().max(1.0));
             assert!((fb[bin] - db).norm() < 1e-9 * db.norm().max(1.0));
         }
+    }
+
+    #[test]
+    fn the_decimated_transform_gives_the_plain_dft_at_every_bin_asked() {
+        // 6000 = 6 x 1000 and 4096 = 4 x 1024: decimated; 4099 is prime: the whole transform.
+        for n in [6000, 4096, 4099] {
+            let a: Vec<f64> = (0..n).map(|k| ((k * 37) % 101) as f64 - 50.0).collect();
+            let b: Vec<f64> = (0..n).map(|k| ((k * 11) % 17) as f64).collect();
+            let bins = [0, 1, 2, 43, 64, 510, 999, 1000, 1001, n / 2 - 1, n / 2];
+            let transform = BinDft::at(n, &bins);
+            assert_eq!(
+                matches!(transform.plan, Plan::Decimated { .. }),
+                n != 4099,
+                "n = {n}"
+            );
+            let (fa, fb) = transform.pair(a.iter().copied(), b.iter().copied());
+            for (i, &bin) in bins.iter().enumerate() {
+                let (da, db) = (
+                    dft(a.iter().copied(), bin, n),
+                    dft(b.iter().copied(), bin, n),
+                );
+                let tol = 1e-9 * (da.norm() + db.norm()).max(1.0);
+                assert!(
+                    (fa[i] - da).norm() < tol,
+                    "n {n} bin {bin}: {} vs {da}",
+                    fa[i]
+                );
+                assert!(
+                    (fb[i] - db).norm() < tol,
+                    "n {n} bin {bin}: {} vs {db}",
+                    fb[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "bin 44 of the period's DFT was not computed")]
+    fn a_bin_not_computed_is_a_loud_error() {
+        let n = 1000;
+        let record = PlaneRecord {
+            d: vec![0.0; n + 1],
+            x: vec![[0.0; 4]; n + 1],
+            u: vec![0.0; n + 1],
+            ..PlaneRecord::default()
+        };
+        let _ = PeriodSpectrum::with(&BinDft::at(n, &[43]), &record, 0).y(44);
     }
 }
