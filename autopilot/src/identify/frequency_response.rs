@@ -1,105 +1,74 @@
 //! The closed loop's response to `d` at one frequency: the same loop as
 //! [`super::closed_loop::simulate`] (the paper's plant ZOH at the sample period, one sample of
-//! input delay, the trackball's speed measurement, the inner loop as it ran), written as one
-//! discrete state-space model `s+ = A s + B d`, `y = C s + D d`, so that in periodic steady
-//! state each excited line obeys `Y_k = T(z_k) D_k` with `T(z) = C (zI - A)^-1 B + D`.
+//! input delay, the trackball's speed measurement, the inner loop as it ran), so that in
+//! periodic steady state each excited line obeys `Y_k = T(z_k) D_k`.
 //!
-//! The state is `[pos, tilt, pos', tilt', u_prev, integral, e_prev, surface_prev]`. The command
-//! limit is left out (the model is linear; the limit never binds under IDENTIFY's small
-//! excitation), and so is the tilt offset (it is constant: it only moves the DC bin).
+//! As one state-space model its state is `[pos, tilt, pos', tilt', u_prev, integral, e_prev,
+//! surface_prev]`; only the plant's four need a matrix. At `z` the plant gives
+//! `X = G(z) U / z` with `G = (zI - Ad)^-1 Bd` (the delay), the speed the trackball measures is
+//! `(X_pos - r X_tilt)(1 - 1/z) / ts + r X_tilt'`, the speed error `E = L(z) U + D` with `L`
+//! the outer gains on those, and the inner loop `U = C(z) E` with `C = kp + ki ts z / (z - 1) +
+//! kd (1 - 1/z) / ts` (PID, its integral updated before use) or `kp`; so `U = C D / (1 - C L)`.
+//! One 4x4 solve per line where the 8-state model takes an 8x8 one. The command limit is left
+//! out (the model is linear; the limit never binds under IDENTIFY's small excitation), and so
+//! is the tilt offset (it is constant: it only moves the DC bin).
 
-use nalgebra::{Complex, SMatrix, SVector};
+use nalgebra::{Complex, Vector4};
 
 use super::experiment::{InnerRecord, LoopRecord};
-use crate::model::PlanarModel;
+use crate::model::{Discrete, PlanarModel};
 
 /// A complex number.
 pub type C64 = Complex<f64>;
 /// `T(z)` for the outputs tilt, measured ball speed, tilt rate.
 pub type Response = [C64; 3];
 
-type M8 = SMatrix<f64, 8, 8>;
-type V8 = SVector<f64, 8>;
-
-/// The closed loop as a discrete state-space model driven by `d`.
+/// The closed loop as it ran, driven by `d`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClosedLoopModel {
-    a: M8,
-    b: V8,
-    c: SMatrix<f64, 3, 8>,
-    d: SVector<f64, 3>,
+    plant: Discrete,
+    k: [f64; 4],
+    inner: InnerRecord,
+    ts: f64,
+    radius: f64,
 }
 
 impl ClosedLoopModel {
     /// The loop `controller` closed around the plant `p1..p8`, sampled at `ts`, with the
     /// trackball riding on a ball of `radius`.
     pub fn new(p: &[f64; 8], controller: &LoopRecord, ts: f64, radius: f64) -> Self {
-        let plant = PlanarModel::new(*p).discretize(ts);
-        let k = &controller.k;
-        // The measured speed: the surface motion over the last sample plus r times the tilt rate.
-        let mut speed = SMatrix::<f64, 1, 8>::zeros();
-        speed[0] = 1.0 / ts;
-        speed[1] = -radius / ts;
-        speed[3] = radius;
-        speed[7] = -1.0 / ts;
-        // The speed error the inner loop sees (d enters with gain 1).
-        let mut error = speed * (k[2] - 1.0);
-        error[0] += k[0];
-        error[1] += k[1];
-        error[3] += k[3];
-        let mut a = M8::zeros();
-        let mut b = V8::zeros();
-        a.fixed_view_mut::<4, 4>(0, 0).copy_from(&plant.a);
-        a.fixed_view_mut::<4, 1>(0, 4).copy_from(&plant.b);
-        let unit = |i: usize| {
-            let mut r = SMatrix::<f64, 1, 8>::zeros();
-            r[i] = 1.0;
-            r
-        };
-        let (u_row, u_d) = match controller.inner {
-            InnerRecord::Pid { kp, ki, kd } => {
-                // u = kp e + ki (integral + e ts) + kd (e - e_prev) / ts
-                let g = kp + ki * ts + kd / ts;
-                (error * g + unit(5) * ki - unit(6) * (kd / ts), g)
-            }
-            InnerRecord::P { kp } => (error * kp, kp),
-        };
-        a.fixed_view_mut::<1, 8>(4, 0).copy_from(&u_row);
-        b[4] = u_d;
-        a.fixed_view_mut::<1, 8>(5, 0)
-            .copy_from(&(unit(5) + error * ts));
-        b[5] = ts;
-        a.fixed_view_mut::<1, 8>(6, 0).copy_from(&error);
-        b[6] = 1.0;
-        a.fixed_view_mut::<1, 8>(7, 0)
-            .copy_from(&(unit(0) - unit(1) * radius));
-        let mut c = SMatrix::<f64, 3, 8>::zeros();
-        c[(0, 1)] = 1.0;
-        c.fixed_view_mut::<1, 8>(1, 0).copy_from(&speed);
-        c[(2, 3)] = 1.0;
         Self {
-            a,
-            b,
-            c,
-            d: SVector::<f64, 3>::zeros(),
+            plant: PlanarModel::new(*p).discretize(ts),
+            k: controller.k,
+            inner: controller.inner,
+            ts,
+            radius,
         }
     }
 
     /// `T(e^{j omega})`, omega in rad per sample; `None` when `omega` is a pole of the loop.
     pub fn response(&self, omega: f64) -> Option<Response> {
+        let (ts, r, k) = (self.ts, self.radius, &self.k);
         let z = C64::new(omega.cos(), omega.sin());
-        let mut m = self.a.map(|v| C64::new(-v, 0.0));
-        for i in 0..8 {
+        let one = C64::new(1.0, 0.0);
+        let z_inv = one / z;
+        let mut m = self.plant.a.map(|v| C64::new(-v, 0.0));
+        for i in 0..4 {
             m[(i, i)] += z;
         }
-        let s = m.lu().solve(&self.b.map(|v| C64::new(v, 0.0)))?;
-        let mut t = [C64::new(0.0, 0.0); 3];
-        for (row, out) in t.iter_mut().enumerate() {
-            *out = C64::new(self.d[row], 0.0);
-            for j in 0..8 {
-                *out += s[j] * self.c[(row, j)];
+        let g: Vector4<C64> = m.lu().solve(&self.plant.b.map(|v| C64::new(v, 0.0)))?;
+        // The outputs per unit of U: X = G U / z.
+        let x = g * z_inv;
+        let speed = |x: &Vector4<C64>| (x[0] - x[1] * r) * (one - z_inv) / ts + x[3] * r;
+        let loop_gain = speed(&x) * (k[2] - 1.0) + x[0] * k[0] + x[1] * k[1] + x[3] * k[3];
+        let inner = match self.inner {
+            InnerRecord::Pid { kp, ki, kd } => {
+                C64::new(kp, 0.0) + z / (z - one) * (ki * ts) + (one - z_inv) * (kd / ts)
             }
-        }
+            InnerRecord::P { kp } => C64::new(kp, 0.0),
+        };
+        let u = inner / (one - inner * loop_gain);
+        let t = [x[1] * u, speed(&x) * u, x[3] * u];
         t.iter()
             .all(|v| v.re.is_finite() && v.im.is_finite())
             .then_some(t)
@@ -129,6 +98,36 @@ mod tests {
                 kd: 1.0,
             },
             u_max: 1e9,
+        }
+    }
+
+    #[test]
+    fn a_p_loop_responds_as_a_pid_without_its_integral_and_derivative() {
+        // (The P loop of these gains does not balance, so it has no steady state to simulate.)
+        let p_loop = LoopRecord {
+            inner: InnerRecord::P { kp: 4000.0 },
+            ..pid_loop()
+        };
+        let pid = LoopRecord {
+            inner: InnerRecord::Pid {
+                kp: 4000.0,
+                ki: 0.0,
+                kd: 0.0,
+            },
+            ..pid_loop()
+        };
+        let (a, b) = (
+            ClosedLoopModel::new(&truth(), &p_loop, 0.005, 0.1085),
+            ClosedLoopModel::new(&truth(), &pid, 0.005, 0.1085),
+        );
+        for omega in [0.01, 0.1, 1.0] {
+            let (ta, tb) = (a.response(omega).unwrap(), b.response(omega).unwrap());
+            for c in 0..3 {
+                assert!(
+                    (ta[c] - tb[c]).norm() <= 1e-12 * tb[c].norm(),
+                    "{omega} {c}"
+                );
+            }
         }
     }
 

@@ -35,16 +35,17 @@ pub const DEGREE: usize = 2;
 /// [`NEIGHBOURS`] on each side, neither DC nor Nyquist, no other line.
 fn beside(bin: usize, bins: &[usize], n: usize) -> impl Iterator<Item = usize> + '_ {
     let lo = bin.saturating_sub(NEIGHBOURS).max(1);
-    let hi = (bin + NEIGHBOURS).min(n / 2 - 1);
+    // The highest bin below Nyquist: n / 2 - 1 for an even n, (n - 1) / 2 for an odd one.
+    let hi = (bin + NEIGHBOURS).min((n - 1) / 2);
     (lo..=hi).filter(move |b| !bins.contains(b))
 }
 
 /// The bins of a period's DFT that [`LineData::from_spectrum`] reads for the lines `bins`
-/// (those below `n / 2`): each line and the bins beside it, sorted, once each.
+/// (those below Nyquist): each line and the bins beside it, sorted, once each.
 pub fn bins_read(bins: &[usize], n: usize) -> Vec<usize> {
     let mut read: Vec<usize> = bins
         .iter()
-        .filter(|&&b| b < n / 2)
+        .filter(|&&b| 2 * b < n)
         .flat_map(|&b| std::iter::once(b).chain(beside(b, bins, n)))
         .collect();
     read.sort_unstable();
@@ -160,7 +161,8 @@ impl LineData {
             dof: Vec::with_capacity(count),
         };
         for &bin in bins {
-            if bin >= n / 2 {
+            // At or past Nyquist (a bin of an odd n's last half-bin is still below it).
+            if 2 * bin >= n {
                 return None;
             }
             let beside: Vec<(f64, [C64; 3])> = beside(bin, bins, n)

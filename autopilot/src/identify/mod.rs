@@ -569,7 +569,8 @@ pub fn identify_plane(
             let guess = [x0[0], x0[1], x0[2], offset0];
             let (step, clipped) = problem.held_step(&p, guess).ok_or_else(not_finite)?;
             let (simulated, clipped_here) = simulate_all(&p, &[step[0], step[1], step[2]], step[3]);
-            if clipped || clipped_here {
+            let finite = simulated.iter().flatten().all(|v| v.is_finite());
+            if clipped || clipped_here || !finite {
                 let held = problem.held_fit(&p, guess).ok_or_else(not_finite)?;
                 let x0 = [held[0], held[1], held[2]];
                 (x0, held[3], simulate_all(&p, &x0, held[3]).0)

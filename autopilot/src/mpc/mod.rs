@@ -128,7 +128,8 @@ pub enum SolveKind {
     /// clarabel solved the constrained QP (the active-set method could not).
     Clarabel,
     /// No solution: the MPC input holds the position where the failures began (the input that
-    /// keeps the LQR's closed loop there, like a position hold) until a solve succeeds.
+    /// keeps the LQR's closed loop there, like a position hold; not limited by `MPC_U_MAX`)
+    /// until a solve succeeds or TRACK starts again.
     Failed,
 }
 
@@ -698,6 +699,11 @@ impl DualModeMpc {
         (self.failure_input(z0[0]), kind)
     }
 
+    /// Forgets the position a run of failed solves holds (a new TRACK starts afresh).
+    pub fn forget_failure(&mut self) {
+        self.failure_hold = None;
+    }
+
     /// The input while solves fail: the one that holds the position of the first failure of the
     /// run of them (`position` if this is the first).
     fn failure_input(&mut self, position: f64) -> f64 {
@@ -1029,6 +1035,10 @@ mod tests {
         assert_ne!(kind, SolveKind::Failed);
         let (u_next, _) = m.solve(&at(0.7), &[0.0; 4], &reference, true);
         assert!((u_next * m.hold_gain - 0.7).abs() < 1e-12);
+        // So does a new TRACK.
+        m.forget_failure();
+        let (u_new, _) = m.solve(&at(0.2), &[0.0; 4], &reference, true);
+        assert!((u_new * m.hold_gain - 0.2).abs() < 1e-12);
     }
 
     #[test]

@@ -151,6 +151,10 @@ impl Tracker {
         self.filters = [Butterworth2::new(cutoff_hz, rate_hz); 2];
         self.rate_hz = rate_hz;
         self.tick = 0;
+        // A run of failed solves ended with the last TRACK: its held position is not this one's.
+        for mpc in self.mpc.iter_mut().flatten() {
+            mpc.forget_failure();
+        }
     }
 
     /// One tick of each plane's state estimate (in LQR and TRACK, before [`Tracker::step`]):
