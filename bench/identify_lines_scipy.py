@@ -234,16 +234,20 @@ def whole(p, data, ctrl, ts, r, n):
     return fit_percent(measured[n - 1:], sim[n - 1:]), v
 
 
+def load(experiment):
+    """The experiment file's first plane: its record, controller, ts, ball radius, period,
+    samples per period, excited bins and arrays."""
+    exp = json.loads(experiment.read_text())
+    rec = exp["planes"][0]
+    ts, r, period = exp["ts"], exp["ball_radius"], exp["period"]
+    bins = [round(f * period) for f in rec["multisine"]["frequencies"]]
+    return rec, rec["controller"], ts, r, period, round(period / ts), bins, arrays(rec)
+
+
 def first_call(experiment):
     """The child of --cold: the peer's first estimate and whole identification in this fresh
     interpreter, printed as JSON (seconds)."""
-    exp = json.loads(experiment.read_text())
-    rec = exp["planes"][0]
-    ctrl = rec["controller"]
-    ts, r, period = exp["ts"], exp["ball_radius"], exp["period"]
-    n = round(period / ts)
-    bins = [round(f * period) for f in rec["multisine"]["frequencies"]]
-    data = arrays(rec)
+    _, ctrl, ts, r, _, n, bins, data = load(experiment)
     t0 = time.perf_counter()
     fit, _, _ = estimate(data, ctrl, ts, r, n, bins, "lm")
     t1 = time.perf_counter()
@@ -282,15 +286,9 @@ def main():
     if args.first_call:
         return first_call(pathlib.Path(args.experiment))
     experiment = pathlib.Path(args.experiment)
-    exp = json.loads(experiment.read_text())
-    rec = exp["planes"][0]
-    ctrl = rec["controller"]
-    ts, r, period = exp["ts"], exp["ball_radius"], exp["period"]
-    n = round(period / ts)
-    bins = [round(f * period) for f in rec["multisine"]["frequencies"]]
+    rec, ctrl, ts, r, period, n, bins, data = load(experiment)
     truth = truth_of_plant(args.ballbot)
 
-    data = arrays(rec)
     methods = ["lm", "dogbox", "trf"] if args.method == "all" else [args.method]
     peer = {m: [] for m in methods}
     answers = {}
