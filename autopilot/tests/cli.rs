@@ -239,7 +239,9 @@ fn without_wall_clock(mut r: serde_json::Value) -> serde_json::Value {
         r.as_object_mut().unwrap().remove(field);
     }
     for id in r["identification"].as_array_mut().unwrap() {
-        id.as_object_mut().unwrap().remove("seconds");
+        for field in ["seconds", "fit_seconds"] {
+            id.as_object_mut().unwrap().remove(field);
+        }
     }
     r
 }

@@ -325,13 +325,14 @@ pub(crate) struct IdentificationMsg {
 }
 
 impl IdentificationMsg {
-    /// One plane's outcome. The identification's wall time (`seconds`) is left out: the log
-    /// holds vehicle time only, so two seeded runs give the same file.
+    /// One plane's outcome. The identification's wall times (`seconds`, `fit_seconds`) are
+    /// left out: the log holds vehicle time only, so two seeded runs give the same file.
     pub fn of(time_us: u64, outcome: &crate::runtime::IdentifyOutcome) -> Self {
         let entry = crate::report::IdentificationEntry::of(outcome);
         let mut result = serde_json::to_value(&entry).unwrap_or(Value::Null);
         if let Some(map) = result.as_object_mut() {
             map.remove("seconds");
+            map.remove("fit_seconds");
         }
         Self {
             time_us,
