@@ -91,7 +91,15 @@ pub fn estimate_from_spectrum(
             rhs[2 * i] = lhs.re;
             rhs[2 * i + 1] = lhs.im;
         }
-        let solution = a.svd(true, true).solve(&rhs, 1e-12).ok()?;
+        // A bounded number of sweeps: nalgebra's unbounded SVD never returns on non-finite
+        // data (a record whose huge values overflow in the DFT).
+        if !a.iter().chain(rhs.iter()).all(|v| v.is_finite()) {
+            return None;
+        }
+        let solution = a
+            .try_svd(true, true, f64::EPSILON, super::SVD_SWEEPS)?
+            .solve(&rhs, 1e-12)
+            .ok()?;
         for j in 0..4 {
             ad[(row, j)] = solution[j];
         }
@@ -112,4 +120,30 @@ pub fn estimate_from_spectrum(
         c[(1, 2)],
         c[(2, 2)],
     ])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_that_overflow_the_dft_give_no_estimate_and_return() {
+        // Finite samples whose DFT overflows: the SVD of the infinite regressors would never
+        // return (nalgebra's unbounded sweeps); the estimate refuses instead.
+        let n = 400;
+        let record = PlaneRecord {
+            d: (0..n)
+                .map(|k| if k % 2 == 0 { 1e308 } else { -1e308 })
+                .collect(),
+            x: (0..n)
+                .map(|k| {
+                    let v = if k % 3 == 0 { 1e308 } else { -1e308 };
+                    [0.0, v, v, v]
+                })
+                .collect(),
+            u: vec![1e308; n],
+            ..PlaneRecord::default()
+        };
+        assert!(frequency_domain_estimate(&record, 0, 200, &[1, 2, 3, 4, 5], 0.005).is_none());
+    }
 }

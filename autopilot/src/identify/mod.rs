@@ -28,6 +28,10 @@ pub mod validation;
 
 use std::time::Instant;
 
+/// The most sweeps an SVD or eigen-decomposition of identification takes before it gives up
+/// (nalgebra's own default is no limit).
+const SVD_SWEEPS: usize = 1000;
+
 use serde::Serialize;
 
 use crate::design::{ModelSource, design_lqr};
@@ -366,7 +370,7 @@ fn minimum_norm_step(
     if !scaled.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let eigen = scaled.symmetric_eigen();
+    let eigen = scaled.try_symmetric_eigen(f64::EPSILON, SVD_SWEEPS)?;
     let largest = eigen.eigenvalues.max();
     if largest <= 0.0 {
         return None;
