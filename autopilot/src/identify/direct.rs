@@ -33,7 +33,7 @@ pub fn direct_least_squares(record: &PlaneRecord, ts: f64) -> Option<[f64; 8]> {
     {
         return None;
     }
-    let svd = a.try_svd(true, true, f64::EPSILON, super::SVD_SWEEPS)?;
+    let svd = a.try_svd(true, true, 5.0 * f64::EPSILON, super::SVD_SWEEPS)?;
     let s = svd.solve(&speed_acc, 1e-12).ok()?;
     let t = svd.solve(&tilt_acc, 1e-12).ok()?;
     Some([s[0], s[1], s[3], t[0], t[1], t[3], s[2], t[2]])

@@ -97,7 +97,7 @@ pub fn estimate_from_spectrum(
             return None;
         }
         let solution = a
-            .try_svd(true, true, f64::EPSILON, super::SVD_SWEEPS)?
+            .try_svd(true, true, 5.0 * f64::EPSILON, super::SVD_SWEEPS)?
             .solve(&rhs, 1e-12)
             .ok()?;
         for j in 0..4 {

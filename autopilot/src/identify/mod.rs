@@ -29,7 +29,8 @@ pub mod validation;
 use std::time::Instant;
 
 /// The most sweeps an SVD or eigen-decomposition of identification takes before it gives up
-/// (nalgebra's own default is no limit).
+/// (nalgebra's own default is no limit; its tolerances are kept: 5 eps for an SVD, eps for an
+/// eigen-decomposition).
 const SVD_SWEEPS: usize = 1000;
 
 use serde::Serialize;
