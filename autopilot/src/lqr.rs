@@ -44,35 +44,14 @@ pub fn dlqr<const N: usize>(
         return Err(LqrError::BadWeights);
     }
     let qm = SMatrix::<f64, N, N>::from_diagonal(q);
-    let ident = SMatrix::<f64, N, N>::identity();
-    // SDA: A_k, G_k = B R^-1 B', H_k -> P.
-    let mut ak = *a;
-    let mut gk = b * b.transpose() / r;
-    let mut hk = qm;
     let limit = 60;
-    let mut converged = false;
-    for _ in 0..limit {
-        let w = ident + gk * hk;
-        let w_inv = w.try_inverse().ok_or(LqrError::Singular)?;
-        let a_w = ak * w_inv;
-        let a_next = a_w * ak;
-        let g_next = gk + a_w * gk * ak.transpose();
-        let h_next = hk + ak.transpose() * hk * w_inv * ak;
-        let change = (h_next - hk).norm() / h_next.norm().max(1e-300);
-        ak = a_next;
-        gk = (g_next + g_next.transpose()) * 0.5;
-        hk = (h_next + h_next.transpose()) * 0.5;
-        if !hk.iter().all(|v| v.is_finite()) {
-            return Err(LqrError::Singular);
-        }
-        if change < 1e-14 {
-            converged = true;
-            break;
-        }
-    }
-    if !converged {
-        return Err(LqrError::NoConvergence(limit));
-    }
+    let hk =
+        riccati_by_doubling(a, &(b * b.transpose() / r), &qm, 1e-14, limit).map_err(
+            |e| match e {
+                Doubling::Singular => LqrError::Singular,
+                Doubling::NoConvergence => LqrError::NoConvergence(limit),
+            },
+        )?;
     let p = hk;
     let s = r + (b.transpose() * p * b)[(0, 0)];
     let k = (b.transpose() * p * a / s).transpose();
@@ -86,6 +65,51 @@ pub fn dlqr<const N: usize>(
         residual,
         max_abs_eig,
     })
+}
+
+/// Why [`riccati_by_doubling`] gave no solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Doubling {
+    /// A matrix to invert was singular, or the iterates stopped being finite.
+    Singular,
+    /// The iterates did not settle within the limit.
+    NoConvergence,
+}
+
+/// The stabilising solution `P` of the discrete Riccati equation `P = A' P A - A' P B (R + B' P
+/// B)^-1 B' P A + Q`, given as `a = A`, `g = B R^-1 B'`, `h = Q`, by the structure-preserving
+/// doubling algorithm (quadratic convergence): it stops when an iterate changes `P` by less
+/// than `tolerance` relative, after at most `limit` doublings. The estimator's equation is the
+/// same one of the dual system (`A'`, `C' R^-1 C`).
+///
+/// # Errors
+/// [`Doubling`].
+pub fn riccati_by_doubling<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    g: &SMatrix<f64, N, N>,
+    h: &SMatrix<f64, N, N>,
+    tolerance: f64,
+    limit: usize,
+) -> Result<SMatrix<f64, N, N>, Doubling> {
+    let ident = SMatrix::<f64, N, N>::identity();
+    let (mut ak, mut gk, mut hk) = (*a, *g, *h);
+    for _ in 0..limit {
+        let w_inv = (ident + gk * hk).try_inverse().ok_or(Doubling::Singular)?;
+        let a_w = ak * w_inv;
+        let g_next = gk + a_w * gk * ak.transpose();
+        let h_next = hk + ak.transpose() * hk * w_inv * ak;
+        let change = (h_next - hk).norm() / h_next.norm().max(1e-300);
+        ak = a_w * ak;
+        gk = (g_next + g_next.transpose()) * 0.5;
+        hk = (h_next + h_next.transpose()) * 0.5;
+        if !hk.iter().all(|v| v.is_finite()) {
+            return Err(Doubling::Singular);
+        }
+        if change < tolerance {
+            return Ok(hk);
+        }
+    }
+    Err(Doubling::NoConvergence)
 }
 
 /// Largest eigenvalue magnitude of a square matrix.

@@ -513,8 +513,7 @@ impl Core {
                 if let Some(problem) = reference.problem() {
                     return Err(Outcome::Denied(problem));
                 }
-                let (reference, slowed) =
-                    self.within_speed_bound(self.with_leg_acceleration(reference))?;
+                let (reference, slowed) = self.within_speed_bound(reference)?;
                 self.tracking.set_reference(reference);
                 if let Some(slowed) = slowed {
                     events.push(Event::ReferenceSlowed(slowed));
@@ -541,9 +540,8 @@ impl Core {
                 if self.mode != Mode::Track {
                     self.can_enter(Mode::Track)?;
                 }
-                let (reference, slowed) = self.within_speed_bound(
-                    self.with_leg_acceleration(Reference::Waypoints(relative)),
-                )?;
+                let (reference, slowed) =
+                    self.within_speed_bound(Reference::Waypoints(relative))?;
                 if self.mode != Mode::Track {
                     self.set_mode(Mode::Track, events);
                 }
@@ -575,7 +573,8 @@ impl Core {
         Ok(())
     }
 
-    /// `reference`, or the same path slowed so that no axis asks more than `MPC_REF_SPEED` times
+    /// `reference` (a waypoint path's legs at `MIS_ACC`), or the same path slowed so that no
+    /// axis asks more than `MPC_REF_SPEED` times
     /// `MPC_SPEED_MAX`, nor a curve more than `MPC_REF_ACC` of acceleration, with what to say
     /// about it (the caller's event, after any mode change); refused when that would make it
     /// over 50 times slower.
@@ -585,6 +584,7 @@ impl Core {
         &self,
         reference: Reference,
     ) -> Result<(Reference, Option<Slowed>), Outcome> {
+        let reference = self.with_leg_acceleration(reference);
         let bound = self.params.get(P::MPC_SPEED_MAX);
         let fraction = self.params.get(P::MPC_REF_SPEED);
         let acceleration_max = self.params.get(P::MPC_REF_ACC);

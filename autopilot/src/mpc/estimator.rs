@@ -86,34 +86,14 @@ impl StateEstimator {
         // structure-preserving doubling algorithm (quadratic convergence; a few dozen steps
         // whatever the noise levels, so a redesign between ticks stays short).
         let r_inv = r.try_inverse().ok_or(EstimatorError::NoConvergence)?;
-        let ident = M4::identity();
-        let mut ak = d.a.transpose();
-        let mut gk = c.transpose() * r_inv * c;
-        let mut hk = q;
-        let mut settled = false;
-        for _ in 0..DOUBLINGS {
-            let w_inv = (ident + gk * hk)
-                .try_inverse()
-                .ok_or(EstimatorError::NoConvergence)?;
-            let a_w = ak * w_inv;
-            let g_next = gk + a_w * gk * ak.transpose();
-            let h_next = hk + ak.transpose() * hk * w_inv * ak;
-            let change = (h_next - hk).norm() / h_next.norm().max(1e-300);
-            ak = a_w * ak;
-            gk = (g_next + g_next.transpose()) * 0.5;
-            hk = (h_next + h_next.transpose()) * 0.5;
-            if !hk.iter().all(|v| v.is_finite()) {
-                return Err(EstimatorError::NoConvergence);
-            }
-            if change < 1e-13 {
-                settled = true;
-                break;
-            }
-        }
-        if !settled {
-            return Err(EstimatorError::NoConvergence);
-        }
-        let p = hk;
+        let p = crate::lqr::riccati_by_doubling(
+            &d.a.transpose(),
+            &(c.transpose() * r_inv * c),
+            &q,
+            1e-13,
+            DOUBLINGS,
+        )
+        .map_err(|_| EstimatorError::NoConvergence)?;
         let s = c * p * c.transpose() + r;
         let gain = p * c.transpose() * s.try_inverse().ok_or(EstimatorError::NoConvergence)?;
         Ok(Self {

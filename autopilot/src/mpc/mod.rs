@@ -655,12 +655,10 @@ impl DualModeMpc {
     }
 
     /// One control tick's measured state `[pos, tilt, pos', tilt']` and the command sent last
-    /// tick: the state the prediction starts from (the estimate, or with `MPC_EST = 0` the
-    /// measured state itself).
-    pub fn observe(&mut self, measured: &[f64; 4], previous: f64) -> [f64; 4] {
-        match &mut self.estimator {
-            Some(e) => e.update(measured, previous),
-            None => *measured,
+    /// tick, for the state estimate ([`DualModeMpc::estimate`]; nothing with `MPC_EST = 0`).
+    pub fn observe(&mut self, measured: &[f64; 4], previous: f64) {
+        if let Some(e) = &mut self.estimator {
+            e.update(measured, previous);
         }
     }
 

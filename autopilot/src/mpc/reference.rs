@@ -210,54 +210,25 @@ impl Reference {
     /// # Errors
     /// A waypoint path slowed below what a path may be built with.
     pub fn slowed(&self, factor: f64) -> Result<Reference, super::waypoints::PathError> {
-        Ok(match *self {
-            Reference::Hold { .. } => *self,
-            Reference::SmoothStep {
-                axis,
-                from,
-                distance,
-                start,
-                duration,
-            } => Reference::SmoothStep {
-                axis,
-                from,
-                distance,
-                start,
-                duration: duration * factor,
-            },
-            Reference::Waypoints(ref path) => Reference::Waypoints(
-                WaypointPath::new(
+        let mut slowed = *self;
+        match &mut slowed {
+            Reference::Hold { .. } => {}
+            Reference::SmoothStep { duration, .. } => *duration *= factor,
+            Reference::Circle { period, .. } | Reference::FigureEight { period, .. } => {
+                *period *= factor;
+            }
+            Reference::Waypoints(path) => {
+                *path = WaypointPath::new(
                     path.from(),
                     path.points(),
                     path.speed() / factor,
                     path.dwell(),
                     path.start(),
                 )?
-                .with_acceleration(path.acceleration() / (factor * factor)),
-            ),
-            Reference::Circle {
-                from,
-                radius,
-                period,
-                start,
-            } => Reference::Circle {
-                from,
-                radius,
-                period: period * factor,
-                start,
-            },
-            Reference::FigureEight {
-                from,
-                size,
-                period,
-                start,
-            } => Reference::FigureEight {
-                from,
-                size,
-                period: period * factor,
-                start,
-            },
-        })
+                .with_acceleration(path.acceleration() / (factor * factor));
+            }
+        }
+        Ok(slowed)
     }
 
     /// When the path starts moving, s (hold: 0).
