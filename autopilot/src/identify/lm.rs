@@ -18,6 +18,13 @@ pub struct LmOutcome {
     pub converged: bool,
 }
 
+/// The damping to start from, relative to `J^T J`'s diagonal: nearly the Gauss-Newton step, as
+/// for a start believed good (Madsen, Nielsen and Tingleff's `tau = 1e-6`), which ours are
+/// (the frequency-domain initial estimate, the first sample's state). From 1e-3 the lines fit's
+/// first step went into a valley it took 14 Jacobians to leave (MINPACK's trust region: 6);
+/// from 1e-6 it takes 7, and the simulation-error fit its 16 as before.
+const INITIAL_DAMPING: f64 = 1e-6;
+
 /// Minimises `|r(x)|^2 / 2`. `residuals(x, out)` fills `out` (its length is fixed) and returns
 /// false when `x` gives a non-finite or unusable model.
 pub fn levenberg_marquardt(
@@ -42,7 +49,7 @@ pub fn levenberg_marquardt(
         };
     }
     let mut cost = cost_of(&r);
-    let mut lambda = 1e-3;
+    let mut lambda = INITIAL_DAMPING;
     let mut jac = DMatrix::<f64>::zeros(n_residuals, n);
     let mut r_step = vec![0.0; n_residuals];
     let mut trial = vec![0.0; n];
