@@ -201,23 +201,29 @@ impl Default for IdentifySettings {
     }
 }
 
-fn fit(measured: &[Outputs], simulated: &[Outputs], channel: usize) -> f64 {
+/// The fit `100 (1 - |m - s| / |m - mean m|)` of each output, `measured` the record's states
+/// (tilt, pos', tilt' the outputs) and `simulated` the model's outputs over the same samples.
+fn fits(measured: &[[f64; 4]], simulated: &[Outputs]) -> Fits {
     let n = measured.len() as f64;
-    let mean = measured.iter().map(|m| m[channel]).sum::<f64>() / n;
-    let err: f64 = measured
-        .iter()
-        .zip(simulated)
-        .map(|(m, s)| (m[channel] - s[channel]).powi(2))
-        .sum();
-    let var: f64 = measured.iter().map(|m| (m[channel] - mean).powi(2)).sum();
-    100.0 * (1.0 - (err / var.max(1e-300)).sqrt())
-}
-
-fn fits(measured: &[Outputs], simulated: &[Outputs]) -> Fits {
+    let mut mean = [0.0; 3];
+    for m in measured {
+        for c in 0..3 {
+            mean[c] += m[c + 1];
+        }
+    }
+    let mean = mean.map(|sum| sum / n);
+    let (mut err, mut var) = ([0.0; 3], [0.0; 3]);
+    for (m, s) in measured.iter().zip(simulated) {
+        for c in 0..3 {
+            err[c] += (m[c + 1] - s[c]).powi(2);
+            var[c] += (m[c + 1] - mean[c]).powi(2);
+        }
+    }
+    let fit = |c: usize| 100.0 * (1.0 - (err[c] / var[c].max(1e-300)).sqrt());
     Fits {
-        tilt: fit(measured, simulated, 0),
-        pos_rate: fit(measured, simulated, 1),
-        tilt_rate: fit(measured, simulated, 2),
+        tilt: fit(0),
+        pos_rate: fit(1),
+        tilt_rate: fit(2),
     }
 }
 
@@ -228,7 +234,8 @@ struct Problem<'a> {
     radius: f64,
     estimation: Segment,
     skip: usize,
-    measured: Vec<Outputs>,
+    /// The record's states over the estimation segment (the outputs: tilt, pos', tilt').
+    measured: &'a [[f64; 4]],
     scale: [f64; 3],
     scratch: Vec<Outputs>,
 }
@@ -261,7 +268,7 @@ impl Problem<'_> {
             .enumerate()
         {
             for c in 0..3 {
-                out[3 * i + c] = (s[c] - m[c]) / self.scale[c];
+                out[3 * i + c] = (s[c] - m[c + 1]) / self.scale[c];
             }
         }
         out.iter().all(|v| v.is_finite())
@@ -287,9 +294,13 @@ impl Problem<'_> {
             }
             ([v[0], v[1], v[2]], v[3])
         });
-        let mut normal = nalgebra::Matrix4::<f64>::zeros();
-        let mut rhs = nalgebra::Vector4::<f64>::zeros();
-        let (skip, measured, scale) = (self.skip, &self.measured, self.scale);
+        // Sums of the upper triangle of J^T J and of -J^T r, and each channel's weight of the
+        // outputs' differences (no division in the loop).
+        let mut normal = [[0.0; 4]; 4];
+        let mut rhs = [0.0; 4];
+        let (skip, measured) = (self.skip, self.measured);
+        let inv_scale = self.scale.map(|s| 1.0 / s);
+        let weight: [[f64; 4]; 3] = std::array::from_fn(|c| h.map(|h| inv_scale[c] / h));
         let clipped = closed_loop::simulate_each(
             p,
             &starts,
@@ -304,15 +315,20 @@ impl Problem<'_> {
                 }
                 let m = measured[i];
                 for c in 0..3 {
-                    let base = (outputs[0][c] - m[c]) / scale[c];
-                    let column = nalgebra::Vector4::from_fn(|j, _| {
-                        ((outputs[j + 1][c] - m[c]) / scale[c] - base) / h[j]
-                    });
-                    normal += column * column.transpose();
-                    rhs -= column * base;
+                    let base = (outputs[0][c] - m[c + 1]) * inv_scale[c];
+                    let column: [f64; 4] =
+                        std::array::from_fn(|j| (outputs[j + 1][c] - outputs[0][c]) * weight[c][j]);
+                    for j in 0..4 {
+                        for l in j..4 {
+                            normal[j][l] += column[j] * column[l];
+                        }
+                        rhs[j] -= column[j] * base;
+                    }
                 }
             },
         );
+        let normal = nalgebra::Matrix4::from_fn(|j, l| normal[j.min(l)][j.max(l)]);
+        let rhs = nalgebra::Vector4::from(rhs);
         if !normal.iter().chain(rhs.iter()).all(|v| v.is_finite()) {
             return None;
         }
@@ -456,8 +472,8 @@ pub fn identify_plane(
     // The simulation-error problem: the simulation fit's, and after the estimate the fit of the
     // initial state and offset with p held (the lines fit does not need it to reach p).
     let new_problem = || {
-        let measured = measured(record, estimation);
-        let scale = [0, 1, 2].map(|c| std_dev(measured.iter().map(|m| m[c])).max(1e-9));
+        let measured = &record.x[estimation.start..estimation.start + estimation.len];
+        let scale = [1, 2, 3].map(|c| std_dev(measured.iter().map(|m| m[c])).max(1e-9));
         Problem {
             record,
             controller,
@@ -543,15 +559,18 @@ pub fn identify_plane(
     let p_sigma = covariance.map(|cov| frequency_fit::standard_deviations(&cov));
     let fit_seconds = started.elapsed().as_secs_f64();
     let mut problem = simulation_problem.unwrap_or_else(new_problem);
-    // Validation: a pure simulation of both periods from the estimated initial state.
+    // Validation: a pure simulation of both periods from the estimated initial state, its
+    // outputs kept over the validation period.
     let whole = Segment {
         start: 1,
         len: need - 1,
     };
-    let measured_all = measured(record, whole);
-    // The outputs, and whether the command limit clipped.
+    let v = validation.start - whole.start;
+    // The validation period's outputs, and whether the command limit clipped and all outputs
+    // were finite.
     let simulate_all = |p: &[f64; 8], x0: &[f64; 3], offset: f64| {
-        let mut out = vec![[0.0; 3]; whole.len];
+        let mut out = vec![[0.0; 3]; validation.len];
+        let mut finite = true;
         let clipped = closed_loop::simulate_each(
             p,
             &[(*x0, offset)],
@@ -560,9 +579,14 @@ pub fn identify_plane(
             ts,
             experiment.ball_radius,
             whole,
-            |i, [o]| out[i] = o,
+            |i, [o]| {
+                finite &= o.iter().all(|v| v.is_finite());
+                if i >= v {
+                    out[i - v] = o;
+                }
+            },
         );
-        (out, clipped)
+        (out, clipped, finite)
     };
     let (x0, offset, simulated) = match state {
         Some((x0, offset)) => (x0, offset, simulate_all(&p, &x0, offset).0),
@@ -573,8 +597,8 @@ pub fn identify_plane(
                 || IdentifyError::Diverged("the simulation error is not finite".into());
             let guess = [x0[0], x0[1], x0[2], offset0];
             let (step, clipped) = problem.held_step(&p, guess).ok_or_else(not_finite)?;
-            let (simulated, clipped_here) = simulate_all(&p, &[step[0], step[1], step[2]], step[3]);
-            let finite = simulated.iter().flatten().all(|v| v.is_finite());
+            let (simulated, clipped_here, finite) =
+                simulate_all(&p, &[step[0], step[1], step[2]], step[3]);
             if clipped || clipped_here || !finite {
                 let held = problem.held_fit(&p, guess).ok_or_else(not_finite)?;
                 let x0 = [held[0], held[1], held[2]];
@@ -584,8 +608,8 @@ pub fn identify_plane(
             }
         }
     };
-    let v = validation.start - whole.start;
-    let fit_percent = fits(&measured_all[v..], &simulated[v..]);
+    let measured_validation = &record.x[validation.start..validation.start + validation.len];
+    let fit_percent = fits(measured_validation, &simulated);
     if !(fit_percent.min().is_finite() && fit_percent.min() > -100.0) {
         return Err(IdentifyError::Diverged(format!(
             "validation fits {fit_percent:?}"
@@ -596,12 +620,12 @@ pub fn identify_plane(
         let held = problem
             .held_state(&tp, [x0[0], x0[1], x0[2], offset])
             .unwrap_or([x0[0], x0[1], x0[2], offset]);
-        let (sim, _) = simulate_all(&tp, &[held[0], held[1], held[2]], held[3]);
-        fits(&measured_all[v..], &sim[v..])
+        let (sim, _, _) = simulate_all(&tp, &[held[0], held[1], held[2]], held[3]);
+        fits(measured_validation, &sim)
     });
     let lines = line_checks(
         record,
-        &simulated[v..],
+        &simulated,
         validation,
         &bins,
         &multisine.frequencies,
@@ -846,8 +870,8 @@ mod tests {
             start: 1,
             len: record.len() - 1,
         };
-        let measured = measured(record, estimation);
-        let scale = [0, 1, 2].map(|c| std_dev(measured.iter().map(|m| m[c])).max(1e-9));
+        let measured = &record.x[1..];
+        let scale = [1, 2, 3].map(|c| std_dev(measured.iter().map(|m| m[c])).max(1e-9));
         Problem {
             record,
             controller: record.controller.unwrap(),

@@ -11,7 +11,8 @@
 //! a fresh process. A length with no divisor in `[MIN_BLOCK, MAX_BLOCK]` takes the whole
 //! transform.
 
-use std::sync::Arc;
+use std::cell::RefCell;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use rustfft::{Fft, FftPlanner};
 
@@ -22,12 +23,28 @@ use super::frequency_response::C64;
 const MIN_BLOCK: usize = 64;
 const MAX_BLOCK: usize = 1024;
 
+/// The forward transform of `len` points, planned once per process: planning one costs about
+/// as much as running it a few times, and the identification of each plane, and the line
+/// checks after it, want the same lengths (numpy's FFT keeps its plans too).
+fn plan(len: usize) -> Arc<dyn Fft<f64>> {
+    static PLANNER: OnceLock<Mutex<FftPlanner<f64>>> = OnceLock::new();
+    let planner = PLANNER.get_or_init(|| Mutex::new(FftPlanner::new()));
+    // A planner poisoned by a panic elsewhere still plans correctly.
+    let mut planner = planner
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    planner.plan_fft_forward(len)
+}
+
 /// The DFT of real sequences of `n` samples at a set of bins (each at most `n / 2`), two
 /// sequences per complex transform.
 pub struct BinDft {
     n: usize,
     bins: Vec<usize>,
     plan: Plan,
+    /// The period's samples of the pair being transformed, kept for the next pair (a fresh
+    /// buffer of a period is fresh pages of memory each time).
+    buffer: RefCell<Vec<C64>>,
 }
 
 enum Plan {
@@ -48,7 +65,8 @@ impl BinDft {
         Self {
             n,
             bins: (0..=n / 2).collect(),
-            plan: Plan::Whole(FftPlanner::<f64>::new().plan_fft_forward(n)),
+            plan: Plan::Whole(plan(n)),
+            buffer: RefCell::new(Vec::new()),
         }
     }
 
@@ -70,7 +88,7 @@ impl BinDft {
             Some(l) if bins.len() * (n / l) <= 2 * n => Plan::Decimated {
                 m: n / l,
                 l,
-                fft: FftPlanner::<f64>::new().plan_fft_forward(l),
+                fft: plan(l),
                 step: bins
                     .iter()
                     .map(|&k| {
@@ -79,12 +97,13 @@ impl BinDft {
                     })
                     .collect(),
             },
-            _ => Plan::Whole(FftPlanner::<f64>::new().plan_fft_forward(n)),
+            _ => Plan::Whole(plan(n)),
         };
         Self {
             n,
             bins: bins.to_vec(),
             plan,
+            buffer: RefCell::new(Vec::new()),
         }
     }
 
@@ -102,7 +121,9 @@ impl BinDft {
         b: impl Iterator<Item = f64>,
     ) -> (Vec<C64>, Vec<C64>) {
         let n = self.n;
-        let mut z: Vec<C64> = a.zip(b).take(n).map(|(a, b)| C64::new(a, b)).collect();
+        let mut z = self.buffer.borrow_mut();
+        z.clear();
+        z.extend(a.zip(b).take(n).map(|(a, b)| C64::new(a, b)));
         z.resize(n, C64::new(0.0, 0.0));
         // Z_k and Z_{n-k} at each bin.
         let (plus, minus): (Vec<C64>, Vec<C64>) = match &self.plan {
