@@ -121,36 +121,45 @@ impl BinDft {
         b: impl Iterator<Item = f64>,
     ) -> (Vec<C64>, Vec<C64>) {
         let n = self.n;
+        let zero = C64::new(0.0, 0.0);
         let mut z = self.buffer.borrow_mut();
         z.clear();
-        z.extend(a.zip(b).take(n).map(|(a, b)| C64::new(a, b)));
-        z.resize(n, C64::new(0.0, 0.0));
+        z.resize(n, zero);
         // Z_k and Z_{n-k} at each bin.
         let (plus, minus): (Vec<C64>, Vec<C64>) = match &self.plan {
             Plan::Whole(fft) => {
+                for (v, (a, b)) in z.iter_mut().zip(a.zip(b)) {
+                    *v = C64::new(a, b);
+                }
                 fft.process(&mut z);
                 self.bins.iter().map(|&k| (z[k], z[(n - k) % n])).unzip()
             }
             Plan::Decimated { m, l, fft, step } => {
                 let (m, l) = (*m, *l);
-                let zero = C64::new(0.0, 0.0);
+                // The m sequences x_{m q + r} side by side, block r at r l: filled in one
+                // pass over the samples in their order, then transformed all at once.
+                let (mut r, mut q) = (0, 0);
+                for (a, b) in a.zip(b).take(n) {
+                    z[r * l + q] = C64::new(a, b);
+                    r += 1;
+                    if r == m {
+                        r = 0;
+                        q += 1;
+                    }
+                }
+                let mut scratch = vec![zero; fft.get_inplace_scratch_len()];
+                fft.process_with_scratch(&mut z, &mut scratch);
                 let mut plus = vec![zero; self.bins.len()];
                 let mut minus = vec![zero; self.bins.len()];
-                // W_n^{k r} for each bin, advanced one r at a time.
-                let mut twiddle = vec![C64::new(1.0, 0.0); self.bins.len()];
-                let mut block = vec![zero; l];
-                let mut scratch = vec![zero; fft.get_inplace_scratch_len()];
-                for r in 0..m {
-                    for (q, v) in block.iter_mut().enumerate() {
-                        *v = z[m * q + r];
-                    }
-                    fft.process_with_scratch(&mut block, &mut scratch);
-                    for (i, &k) in self.bins.iter().enumerate() {
-                        let w = twiddle[i];
-                        plus[i] += w * block[k % l];
+                for (i, &k) in self.bins.iter().enumerate() {
+                    let (at_k, at_minus_k) = (k % l, (l - k % l) % l);
+                    // W_n^{k r}, advanced one r at a time.
+                    let mut w = C64::new(1.0, 0.0);
+                    for block in z.chunks_exact(l) {
+                        plus[i] += w * block[at_k];
                         // W_n^{(n-k) r} = conj W_n^{k r}, (n - k) mod l = (l - k mod l) mod l.
-                        minus[i] += w.conj() * block[(l - k % l) % l];
-                        twiddle[i] = w * step[i];
+                        minus[i] += w.conj() * block[at_minus_k];
+                        w *= step[i];
                     }
                 }
                 (plus, minus)
