@@ -55,9 +55,9 @@ pub fn simulate(
 /// [`simulate`] from `K` starts `(x0, tilt_offset)` at once, in one pass over the segment:
 /// `write(i, outputs)` gets sample `i`'s outputs of each. Each start's outputs are those
 /// [`simulate`] gives it, bit for bit; the `K` recursions run side by side, where one alone
-/// waits on its own chain of products (3-4x the throughput for 5). Returns whether the
-/// command limit clipped a command of any of them: until it does, the outputs are affine in
-/// the start.
+/// waits on its own chain of products (3-4x the throughput for 5). Returns the first sample
+/// (from the segment's first) at which the command limit clipped a command of any of them:
+/// until it does, the outputs are affine in the start.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_each<const K: usize>(
     p: &[f64; 8],
@@ -68,7 +68,7 @@ pub fn simulate_each<const K: usize>(
     radius: f64,
     segment: Segment,
     mut write: impl FnMut(usize, [Outputs; K]),
-) -> bool {
+) -> Option<usize> {
     let d = PlanarModel::new(*p).discretize(ts);
     let k = &controller.k;
     let before = segment.start.saturating_sub(1);
@@ -90,7 +90,7 @@ pub fn simulate_each<const K: usize>(
     let mut surface_prev = x.map(|x| (x[0] - radius * x[1]) - ts * (x[2] - radius * x[3]));
     let drive = &record.d[segment.start..segment.start + segment.len];
     let inv_ts = 1.0 / ts;
-    let mut clipped = false;
+    let mut clipped = None;
     for (i, &drive) in drive.iter().enumerate() {
         let mut outputs = [[0.0; 3]; K];
         for j in 0..K {
@@ -110,7 +110,9 @@ pub fn simulate_each<const K: usize>(
                 }
                 InnerRecord::P { kp } => kp * error,
             };
-            clipped |= u.abs() > controller.u_max;
+            if u.abs() > controller.u_max && clipped.is_none() {
+                clipped = Some(i);
+            }
             let u = u.clamp(-controller.u_max, controller.u_max);
             x[j] = d.a * xj + d.b * u_prev[j];
             u_prev[j] = u;

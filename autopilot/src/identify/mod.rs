@@ -326,7 +326,8 @@ impl Problem<'_> {
                     }
                 }
             },
-        );
+        )
+        .is_some();
         let normal = nalgebra::Matrix4::from_fn(|j, l| normal[j.min(l)][j.max(l)]);
         let rhs = nalgebra::Vector4::from(rhs);
         if !normal.iter().chain(rhs.iter()).all(|v| v.is_finite()) {
@@ -351,7 +352,8 @@ impl Problem<'_> {
             self.radius,
             self.estimation,
             |_, _| {},
-        );
+        )
+        .is_some();
         if clipped || clipped_at_answer {
             self.held_fit(p, guess)
         } else {
@@ -566,8 +568,8 @@ pub fn identify_plane(
         len: need - 1,
     };
     let v = validation.start - whole.start;
-    // The validation period's outputs, and whether the command limit clipped and all outputs
-    // were finite.
+    // The validation period's outputs, the first sample (of both periods) at which the command
+    // limit clipped, and whether all outputs were finite.
     let simulate_all = |p: &[f64; 8], x0: &[f64; 3], offset: f64| {
         let mut out = vec![[0.0; 3]; validation.len];
         let mut finite = true;
@@ -599,6 +601,10 @@ pub fn identify_plane(
             let (step, clipped) = problem.held_step(&p, guess).ok_or_else(not_finite)?;
             let (simulated, clipped_here, finite) =
                 simulate_all(&p, &[step[0], step[1], step[2]], step[3]);
+            // The step is the answer if the limit clipped nothing in the estimation segment
+            // (where the step fits), at the guess or at the step; a clip after it is the
+            // validation's business.
+            let clipped_here = clipped_here.is_some_and(|i| i < estimation.len);
             if clipped || clipped_here || !finite {
                 let held = problem.held_fit(&p, guess).ok_or_else(not_finite)?;
                 let x0 = [held[0], held[1], held[2]];
@@ -905,7 +911,7 @@ mod tests {
                 problem.estimation,
                 |_, _| {},
             );
-            assert_eq!(clipped, clips, "u_max {u_max}");
+            assert_eq!(clipped.is_some(), clips, "u_max {u_max}");
             let held = problem.held_state(&p, guess).expect("a fit");
             assert!(
                 (held[3] - truth[3]).abs() < 1e-6 * truth[3].abs(),
