@@ -464,8 +464,18 @@ pub fn identify_plane(
         read.dedup();
         read
     };
-    let spectrum =
-        spectrum::PeriodSpectrum::with(&spectrum::BinDft::at(period_samples, &read), record, 0);
+    // u(k-1) only at the lines (the initial estimate's), the outputs beside them too.
+    let lines_below: Vec<usize> = bins
+        .iter()
+        .copied()
+        .filter(|&b| b <= period_samples / 2)
+        .collect();
+    let spectrum = spectrum::PeriodSpectrum::with_u_at(
+        &spectrum::BinDft::at(period_samples, &read),
+        &spectrum::BinDft::at(period_samples, &lines_below),
+        record,
+        0,
+    );
     let p_initial = match initial {
         Some(p) => p,
         None => initial::estimate_from_spectrum(&spectrum, &bins, ts)

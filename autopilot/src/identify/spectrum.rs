@@ -80,9 +80,13 @@ impl BinDft {
             "a bin past n / 2 = {} in {bins:?}",
             n / 2
         );
+        // The block of least cost: the transforms cost about `n log2 l` and the products
+        // `2 bins n / l`, one product about ten of a transform's operations per point (so 90
+        // bins take the longest block, 5 bins one of about 80 points).
+        let cost = |l: usize| (l as f64).log2() + 20.0 * bins.len() as f64 / l as f64;
         let block = (MIN_BLOCK..=MAX_BLOCK.min(n))
-            .rev()
-            .find(|&l| n.is_multiple_of(l));
+            .filter(|&l| n.is_multiple_of(l))
+            .min_by(|&a, &b| cost(a).total_cmp(&cost(b)));
         let plan = match block {
             // The whole transform when the bins are many (the products would cost more).
             Some(l) if bins.len() * (n / l) <= 2 * n => Plan::Decimated {
@@ -123,13 +127,15 @@ impl BinDft {
         let n = self.n;
         let zero = C64::new(0.0, 0.0);
         let mut z = self.buffer.borrow_mut();
-        z.clear();
+        // Every place is written below (zeros past the sequences' end), so the buffer is not
+        // cleared first.
         z.resize(n, zero);
         // Z_k and Z_{n-k} at each bin.
         let (plus, minus): (Vec<C64>, Vec<C64>) = match &self.plan {
             Plan::Whole(fft) => {
-                for (v, (a, b)) in z.iter_mut().zip(a.zip(b)) {
-                    *v = C64::new(a, b);
+                let mut values = a.zip(b).map(|(a, b)| C64::new(a, b));
+                for v in z.iter_mut() {
+                    *v = values.next().unwrap_or(zero);
                 }
                 fft.process(&mut z);
                 self.bins.iter().map(|&k| (z[k], z[(n - k) % n])).unzip()
@@ -138,13 +144,10 @@ impl BinDft {
                 let (m, l) = (*m, *l);
                 // The m sequences x_{m q + r} side by side, block r at r l: filled in one
                 // pass over the samples in their order, then transformed all at once.
-                let (mut r, mut q) = (0, 0);
-                for (a, b) in a.zip(b).take(n) {
-                    z[r * l + q] = C64::new(a, b);
-                    r += 1;
-                    if r == m {
-                        r = 0;
-                        q += 1;
+                let mut values = a.zip(b).map(|(a, b)| C64::new(a, b));
+                for q in 0..l {
+                    for r in 0..m {
+                        z[r * l + q] = values.next().unwrap_or(zero);
                     }
                 }
                 let mut scratch = vec![zero; fft.get_inplace_scratch_len()];
@@ -187,8 +190,10 @@ pub struct PeriodSpectrum {
     /// `Y_k` of tilt, pos', tilt'.
     y: Vec<[C64; 3]>,
     /// The DFT of `u(k-1)` (the plant's input, one sample of delay; `u(start-1)` is taken as
-    /// `u(start)` at the record's first sample).
+    /// `u(start)` at the record's first sample), at its own bins.
     u_delayed: Vec<C64>,
+    /// For each bin `0..=n/2`, its place in `u_delayed` (`u32::MAX`: not computed).
+    u_index: Vec<u32>,
 }
 
 impl PeriodSpectrum {
@@ -199,35 +204,54 @@ impl PeriodSpectrum {
 
     /// The bins of `dft` of the period of its length starting at `start`.
     pub fn with(dft: &BinDft, record: &PlaneRecord, start: usize) -> Self {
+        Self::with_u_at(dft, dft, record, start)
+    }
+
+    /// [`PeriodSpectrum::with`], `u(k-1)` at the bins of `u_dft` only (of the same length: the
+    /// initial estimate reads it at the lines alone, where the lines fit reads the outputs
+    /// beside them too).
+    ///
+    /// # Panics
+    /// When the two transforms' lengths differ (a caller's error).
+    pub fn with_u_at(dft: &BinDft, u_dft: &BinDft, record: &PlaneRecord, start: usize) -> Self {
         let n = dft.n;
+        assert_eq!(u_dft.n, n, "the transforms of one period differ in length");
         let x = &record.x[start..start + n];
         let (d, tilt) = dft.pair(
             record.d[start..start + n].iter().copied(),
             x.iter().map(|s| s[1]),
         );
         let (speed, rate) = dft.pair(x.iter().map(|s| s[2]), x.iter().map(|s| s[3]));
-        let (u_delayed, _) = dft.pair(
+        let (u_delayed, _) = u_dft.pair(
             (start..start + n).map(|k| record.u[k.saturating_sub(1)]),
             std::iter::repeat(0.0),
         );
         let y = (0..tilt.len())
             .map(|k| [tilt[k], speed[k], rate[k]])
             .collect();
-        let mut index = vec![u32::MAX; n / 2 + 1];
-        for (i, &b) in dft.bins.iter().enumerate() {
-            index[b] = i as u32;
-        }
+        let index_of = |bins: &[usize]| {
+            let mut index = vec![u32::MAX; n / 2 + 1];
+            for (i, &b) in bins.iter().enumerate() {
+                index[b] = i as u32;
+            }
+            index
+        };
         Self {
             n,
-            index,
+            index: index_of(&dft.bins),
             d,
             y,
             u_delayed,
+            u_index: index_of(&u_dft.bins),
         }
     }
 
     fn slot(&self, bin: usize) -> usize {
-        match self.index.get(bin) {
+        Self::slot_in(&self.index, bin)
+    }
+
+    fn slot_in(index: &[u32], bin: usize) -> usize {
+        match index.get(bin) {
             Some(&i) if i != u32::MAX => i as usize,
             _ => panic!("bin {bin} of the period's DFT was not computed"),
         }
@@ -248,7 +272,7 @@ impl PeriodSpectrum {
 
     /// The DFT of `u(k-1)` (panics as [`PeriodSpectrum::d`]).
     pub fn u_delayed(&self, bin: usize) -> C64 {
-        self.u_delayed[self.slot(bin)]
+        self.u_delayed[Self::slot_in(&self.u_index, bin)]
     }
 }
 
@@ -272,11 +296,24 @@ mod tests {
         let start = 2;
         let s = PeriodSpectrum::of(&record, start, n);
         assert_eq!(s.d.len(), n / 2 + 1);
+        let close = |a: C64, b: C64| (a - b).norm() < 1e-9 * b.norm().max(1.0);
+        // Three bins take a decimated transform of short blocks: the same values to rounding.
         let picked = PeriodSpectrum::with(&BinDft::at(n, &[500, 43, 1]), &record, start);
         for bin in [1, 43, 500] {
-            assert_eq!(picked.y(bin), s.y(bin));
+            for c in 0..3 {
+                assert!(close(picked.y(bin)[c], s.y(bin)[c]), "y{c} at {bin}");
+            }
+            assert!(close(picked.u_delayed(bin), s.u_delayed(bin)), "u at {bin}");
         }
-        let close = |a: C64, b: C64| (a - b).norm() < 1e-9 * b.norm().max(1.0);
+        // u(k-1) at its own bins (the initial estimate's lines) beside the outputs' bins.
+        let u_at_43 = PeriodSpectrum::with_u_at(
+            &BinDft::at(n, &[500, 43, 1]),
+            &BinDft::at(n, &[43]),
+            &record,
+            start,
+        );
+        assert!(close(u_at_43.u_delayed(43), s.u_delayed(43)));
+        assert!(close(u_at_43.y(500)[2], s.y(500)[2]));
         for bin in [0, 1, 43, 250, 499, 500] {
             let d = dft(record.d[start..start + n].iter().copied(), bin, n);
             assert!(close(s.d(bin), d), "d at {bin}: {} vs {d}", s.d(bin));
