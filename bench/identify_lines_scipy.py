@@ -31,12 +31,21 @@ peer's; the peer is timed from its arrays in memory (ours from its parsed file),
 thread (below), with each of least_squares' methods (the fastest gives the ratio; the whole
 identification uses the first, lm).
 
-Ours runs in a fresh process each time, the peer warm in this interpreter (its second and
-later calls). `--cold` also times the peer as ours runs: its first call in a fresh interpreter
-(a child of this script; the imports and the reading of the file not timed, as ours' are not),
-alternating with ours, and gives that ratio too.
+Three comparisons, each like with like but the last:
+- warm against warm, the ratio: ours' second and later calls in one process (the example
+  `identify_time`, the same `identify_plane` as `ballbot identify`, the median of its calls),
+  the peer's second and later calls in this interpreter;
+- first call against first call (`--cold`): ours in a fresh `ballbot identify` process, the
+  peer in a fresh interpreter (a child of this script; the imports and the reading of the file
+  not timed, as ours' are not), alternating;
+- ours' first call (a fresh `ballbot identify`) against the peer's warm calls: a bound, not a
+  ratio of like with like (a first call pays for the code's and the data's first touch).
 
-    cargo build --release -p autopilot --bin ballbot
+Each is given from the medians and from the least times (the best of the runs, as `timeit`
+advises: on a shared machine the higher times are other processes' doing; the two runs'
+contention falls on ours, memory-bound, more than on the interpreted peer).
+
+    cargo build --release -p autopilot --bin ballbot --example identify_time
     ./target/release/ballbot sitl --identify y --seed 1 --duration 215 --experiment E \\
         --gcs none --log none
     /tmp/venv-bench/bin/python bench/identify_lines_scipy.py --experiment E [--whole]
@@ -65,6 +74,8 @@ from scipy.signal import lfilter  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BALLBOT = ROOT / "target" / "release" / "ballbot"
+IDENTIFY_TIME = ROOT / "target" / "release" / "examples" / "identify_time"
+WARM_CALLS = 11
 NEIGHBOURS = 10
 DEGREE = 2
 
@@ -271,10 +282,19 @@ def ours(ballbot, experiment):
         return json.loads((pathlib.Path(out) / "identification.json").read_text())[0]
 
 
+def ours_warm(example, experiment):
+    """Ours' warm calls: the median of WARM_CALLS - 1 calls after the first, in one process."""
+    out = subprocess.run([str(example), str(experiment), str(WARM_CALLS)], check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[0])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--experiment", required=True, help="the experiment file (ballbot sitl --experiment)")
     ap.add_argument("--ballbot", default=str(BALLBOT))
+    ap.add_argument("--identify-time", default=str(IDENTIFY_TIME),
+                    help="the example that times ours in one process")
     ap.add_argument("--repeat", type=int, default=5, help="runs of each (the median is reported)")
     ap.add_argument("--method", default="all", choices=["all", "trf", "lm", "dogbox"],
                     help="least_squares' method for the peer (all: each, the fastest gives the ratio)")
@@ -294,9 +314,11 @@ def main():
     answers = {}
     peer_whole = []
     runs = []
+    warm_runs = []
     # Ours and the peer alternate, so that the machine's load falls on both alike.
     for _ in range(args.repeat):
         runs.append(ours(args.ballbot, experiment))
+        warm_runs.append(ours_warm(args.identify_time, experiment))
         for m in methods:
             t0 = time.perf_counter()
             answers[m] = estimate(data, ctrl, ts, r, n, bins, m)
@@ -317,6 +339,11 @@ def main():
     p_ours, sd_ours = np.array(mine["p"]), np.array(mine["p_sigma"])
     ours_fit = statistics.median(i["fit_seconds"] for i in runs)
     ours_all = statistics.median(i["seconds"] for i in runs)
+    warm_fit = statistics.median(i["fit_seconds"] for i in warm_runs)
+    warm_all = statistics.median(i["seconds"] for i in warm_runs)
+    least_fit = min(i["min_fit_seconds"] for i in warm_runs)
+    least_all = min(i["min_seconds"] for i in warm_runs)
+    least = {m: min(v) for m, v in peer.items()}
     times = {m: statistics.median(v) for m, v in peer.items()}
     fastest = min(times, key=times.get)
 
@@ -339,15 +366,23 @@ def main():
         print(f"{f'  peer, {m}':44s} {pct(sd / np.abs(truth))}")
     worst = max(np.abs((answers[m][0].x - p_ours) / sd_ours).max() for m in methods)
     print(f"the peers' p against ours: within {worst:.2g} of ours' sd")
-    print(f"estimate (steps 1-5): ours {ours_fit * 1e3:.2f} ms ({mine['iterations']} LM iterations); peer "
-          + ", ".join(f"{m} {t * 1e3:.2f} ms ({answers[m][0].nfev} evaluations)" for m, t in times.items())
-          + f"; ratio ours / fastest peer ({fastest}) {ours_fit / times[fastest]:.3f}")
+    print(f"estimate (steps 1-5), warm: ours {warm_fit * 1e3:.2f} ms ({mine['iterations']} LM iterations); "
+          "peer " + ", ".join(f"{m} {t * 1e3:.2f} ms ({answers[m][0].nfev} evaluations)" for m, t in times.items())
+          + f"; ratio ours / fastest peer ({fastest}) {warm_fit / times[fastest]:.3f}; least times: "
+          f"ours {least_fit * 1e3:.2f} ms, the peer {min(least.values()) * 1e3:.2f} ms, ratio "
+          f"{least_fit / min(least.values()):.3f}")
+    print(f"  ours' first call (a fresh ballbot identify) {ours_fit * 1e3:.2f} ms against the peer's warm "
+          f"calls: {ours_fit / times[fastest]:.3f}")
     if args.whole:
         t_whole = statistics.median(peer_whole)
-        print(f"whole identification: ours {ours_all * 1e3:.2f} ms, peer ({methods[0]}) {t_whole * 1e3:.2f} ms "
-              f"(validation fits {fits[0]:.2f} / {fits[1]:.2f} / {fits[2]:.2f} %, ours "
+        print(f"whole identification, warm: ours {warm_all * 1e3:.2f} ms, peer ({methods[0]}) "
+              f"{t_whole * 1e3:.2f} ms (validation fits {fits[0]:.2f} / {fits[1]:.2f} / {fits[2]:.2f} %, ours "
               f"{mine['fit_percent']['tilt']:.2f} / {mine['fit_percent']['pos_rate']:.2f} / "
-              f"{mine['fit_percent']['tilt_rate']:.2f} %); ratio ours / peer {ours_all / t_whole:.3f}")
+              f"{mine['fit_percent']['tilt_rate']:.2f} %); ratio ours / peer {warm_all / t_whole:.3f}; "
+              f"least times: ours {least_all * 1e3:.2f} ms, the peer {min(peer_whole) * 1e3:.2f} ms, ratio "
+              f"{least_all / min(peer_whole):.3f}")
+        print(f"  ours' first call {ours_all * 1e3:.2f} ms against the peer's warm calls: "
+              f"{ours_all / t_whole:.3f}")
     if args.cold:
         ours_fit_c = statistics.median(i["fit_seconds"] for i in cold_runs)
         ours_all_c = statistics.median(i["seconds"] for i in cold_runs)
@@ -356,6 +391,11 @@ def main():
         print(f"first call in a fresh process, both: estimate ours {ours_fit_c * 1e3:.2f} ms, peer (lm) "
               f"{peer_fit_c * 1e3:.2f} ms, ratio {ours_fit_c / peer_fit_c:.3f}; whole ours "
               f"{ours_all_c * 1e3:.2f} ms, peer {peer_all_c * 1e3:.2f} ms, ratio {ours_all_c / peer_all_c:.3f}")
+        lf = min(i["fit_seconds"] for i in cold_runs), min(c["estimate"] for c in cold_peer)
+        la = min(i["seconds"] for i in cold_runs), min(c["whole"] for c in cold_peer)
+        print(f"  least times: estimate ours {lf[0] * 1e3:.2f} ms, peer {lf[1] * 1e3:.2f} ms, ratio "
+              f"{lf[0] / lf[1]:.3f}; whole ours {la[0] * 1e3:.2f} ms, peer {la[1] * 1e3:.2f} ms, ratio "
+              f"{la[0] / la[1]:.3f}")
 
 
 if __name__ == "__main__":
