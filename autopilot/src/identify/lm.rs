@@ -18,12 +18,18 @@ pub struct LmOutcome {
     pub converged: bool,
 }
 
-/// The damping to start from, relative to `J^T J`'s diagonal: nearly the Gauss-Newton step, as
-/// for a start believed good (Madsen, Nielsen and Tingleff's `tau = 1e-6`), which ours are
-/// (the frequency-domain initial estimate, the first sample's state). From 1e-3 the lines fit's
+/// The damping to start from, relative to `J^T J`'s diagonal (Marquardt's scaling): nearly the
+/// Gauss-Newton step, as for a start believed good (in the spirit of Madsen, Nielsen and
+/// Tingleff's `tau = 1e-6`, there relative to the diagonal's largest), which ours are (the
+/// frequency-domain initial estimate, the first sample's state). From 1e-3 the lines fit's
 /// first step went into a valley it took 14 Jacobians to leave (MINPACK's trust region: 6);
 /// from 1e-6 it takes 7, and the simulation-error fit its 16 as before.
 const INITIAL_DAMPING: f64 = 1e-6;
+
+/// The most damping tried in one iteration (each refused step multiplies it by 4) before no
+/// step is taken to lower the cost: the range the earlier 12 tries from 1e-3 reached, so a
+/// start far off still gets short steps.
+const MAX_DAMPING: f64 = 1e4;
 
 /// Minimises `|r(x)|^2 / 2`. `residuals(x, out)` fills `out` (its length is fixed) and returns
 /// false when `x` gives a non-finite or unusable model.
@@ -78,13 +84,16 @@ pub fn levenberg_marquardt(
         let jtj = jac.tr_mul(&jac);
         let jtr = jac.tr_mul(&DVector::from_column_slice(&r));
         let mut improved = false;
-        for _ in 0..12 {
+        loop {
             let mut a = jtj.clone();
             for j in 0..n {
                 a[(j, j)] += lambda * jtj[(j, j)].max(1e-12);
             }
             let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
                 lambda *= 10.0;
+                if lambda > MAX_DAMPING {
+                    break;
+                }
                 continue;
             };
             for j in 0..n {
@@ -109,6 +118,9 @@ pub fn levenberg_marquardt(
                 }
             }
             lambda *= 4.0;
+            if lambda > MAX_DAMPING {
+                break;
+            }
         }
         if !improved {
             // No step lowers the cost: we are at a minimum to working precision.
