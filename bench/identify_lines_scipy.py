@@ -43,7 +43,9 @@ Three comparisons, each like with like but the last:
 
 Each is given from the medians and from the least times (the best of the runs, as `timeit`
 advises: on a shared machine the higher times are other processes' doing; the two runs'
-contention falls on ours, memory-bound, more than on the interpreted peer).
+contention falls on ours, memory-bound, more than on the interpreted peer). Ours' warm median
+is the median of each `identify_time` process's median of its warm calls; the peer's least
+time is its least over its methods.
 
     cargo build --release -p autopilot --bin ballbot --example identify_time
     ./target/release/ballbot sitl --identify y --seed 1 --duration 215 --experiment E \\
@@ -315,6 +317,12 @@ def main():
     peer_whole = []
     runs = []
     warm_runs = []
+    # The peer's first calls in this interpreter, not timed: its warm figures are its second and
+    # later calls, as ours' are.
+    for m in methods:
+        warm_fit, _, _ = estimate(data, ctrl, ts, r, n, bins, m)
+    if args.whole:
+        whole(warm_fit.x, data, ctrl, ts, r, n)
     # Ours and the peer alternate, so that the machine's load falls on both alike.
     for _ in range(args.repeat):
         runs.append(ours(args.ballbot, experiment))

@@ -11,10 +11,16 @@ use autopilot::Params;
 use autopilot::identify::experiment::Experiment;
 use autopilot::identify::{IdentifySettings, identify_plane};
 
-/// The median and the least.
+/// The median (of an even count, the mean of the middle two) and the least.
 fn median_and_least(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
-    (v[v.len() / 2], v[0])
+    let half = v.len() / 2;
+    let median = if v.len().is_multiple_of(2) {
+        (v[half - 1] + v[half]) / 2.0
+    } else {
+        v[half]
+    };
+    (median, v[0])
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -89,14 +89,13 @@ pub fn simulate_each<const K: usize>(
     // The trackball's last reading of the surface position, consistent with x0's speed.
     let mut surface_prev = x.map(|x| (x[0] - radius * x[1]) - ts * (x[2] - radius * x[3]));
     let drive = &record.d[segment.start..segment.start + segment.len];
-    let inv_ts = 1.0 / ts;
     let mut clipped = None;
     for (i, &drive) in drive.iter().enumerate() {
         let mut outputs = [[0.0; 3]; K];
         for j in 0..K {
             let xj = x[j];
             let surface = xj[0] - radius * xj[1];
-            let speed = (surface - surface_prev[j]) * inv_ts + radius * xj[3];
+            let speed = (surface - surface_prev[j]) / ts + radius * xj[3];
             surface_prev[j] = surface;
             let tilt = xj[1] + offset[j];
             outputs[j] = [tilt, speed, xj[3]];
@@ -104,7 +103,7 @@ pub fn simulate_each<const K: usize>(
             let u = match controller.inner {
                 InnerRecord::Pid { kp, ki, kd } => {
                     integral[j] += error * ts;
-                    let u = kp * error + ki * integral[j] + kd * (error - e_prev[j]) * inv_ts;
+                    let u = kp * error + ki * integral[j] + kd * (error - e_prev[j]) / ts;
                     e_prev[j] = error;
                     u
                 }

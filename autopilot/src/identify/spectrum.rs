@@ -133,7 +133,7 @@ impl BinDft {
         // Z_k and Z_{n-k} at each bin.
         let (plus, minus): (Vec<C64>, Vec<C64>) = match &self.plan {
             Plan::Whole(fft) => {
-                let mut values = a.zip(b).map(|(a, b)| C64::new(a, b));
+                let mut values = a.zip(b).map(|(a, b)| C64::new(a, b)).fuse();
                 for v in z.iter_mut() {
                     *v = values.next().unwrap_or(zero);
                 }
@@ -144,7 +144,7 @@ impl BinDft {
                 let (m, l) = (*m, *l);
                 // The m sequences x_{m q + r} side by side, block r at r l: filled in one
                 // pass over the samples in their order, then transformed all at once.
-                let mut values = a.zip(b).map(|(a, b)| C64::new(a, b));
+                let mut values = a.zip(b).map(|(a, b)| C64::new(a, b)).fuse();
                 for q in 0..l {
                     for r in 0..m {
                         z[r * l + q] = values.next().unwrap_or(zero);
@@ -345,7 +345,8 @@ mod tests {
 
     #[test]
     fn the_decimated_transform_gives_the_plain_dft_at_every_bin_asked() {
-        // 6000 = 6 x 1000 and 4096 = 4 x 1024: decimated; 4099 is prime: the whole transform.
+        // 6000 and 4096: decimated (blocks of 150 and 128 for these 11 bins); 4099 is prime: the
+        // whole transform.
         for n in [6000, 4096, 4099] {
             let a: Vec<f64> = (0..n).map(|k| ((k * 37) % 101) as f64 - 50.0).collect();
             let b: Vec<f64> = (0..n).map(|k| ((k * 11) % 17) as f64).collect();
