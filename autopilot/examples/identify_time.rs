@@ -24,10 +24,8 @@ fn median_and_least(mut v: Vec<f64>) -> (f64, f64) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    // As `ballbot` does at start: the CPU's features detected before any identification (in a
-    // virtual machine each CPUID traps, 0.1 ms in all).
-    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-    let _ = std::arch::is_x86_feature_detected!("avx");
+    // As `ballbot` does at start.
+    autopilot::identify::spectrum::detect_cpu_features();
     let mut args = std::env::args().skip(1);
     let path = args
         .next()

@@ -707,16 +707,8 @@ fn campaign_command(args: &autopilot::campaign::cli::CampaignArgs) -> Result<()>
     Ok(())
 }
 
-/// The CPU's features, detected once at start (the FFT dispatches on them): in a virtual
-/// machine each CPUID instruction traps to the hypervisor, about 0.1 ms in all on ours, which
-/// the first identification of the process paid otherwise. numpy detects them at import.
-fn detect_cpu_features() {
-    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-    let _ = std::arch::is_x86_feature_detected!("avx");
-}
-
 fn main() -> Result<()> {
-    detect_cpu_features();
+    autopilot::identify::spectrum::detect_cpu_features();
     let cli = Cli::parse();
     init_tracing(cli.verbose);
     match cli.command {

@@ -24,16 +24,14 @@ pub fn direct_least_squares(record: &PlaneRecord, ts: f64) -> Option<[f64; 8]> {
         speed_acc[row] = (next[2] - x[2]) / ts;
         tilt_acc[row] = (next[3] - x[3]) / ts;
     }
-    // A bounded number of sweeps: nalgebra's unbounded SVD never returns on non-finite data.
-    if !a
+    if !speed_acc
         .iter()
-        .chain(speed_acc.iter())
         .chain(tilt_acc.iter())
         .all(|v| v.is_finite())
     {
         return None;
     }
-    let svd = a.try_svd(true, true, 5.0 * f64::EPSILON, super::SVD_SWEEPS)?;
+    let svd = super::bounded_svd(a)?;
     let s = svd.solve(&speed_acc, 1e-12).ok()?;
     let t = svd.solve(&tilt_acc, 1e-12).ok()?;
     Some([s[0], s[1], s[3], t[0], t[1], t[3], s[2], t[2]])

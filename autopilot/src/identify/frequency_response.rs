@@ -59,8 +59,8 @@ impl ClosedLoopModel {
         let g: Vector4<C64> = m.lu().solve(&self.plant.b.map(|v| C64::new(v, 0.0)))?;
         // The outputs per unit of U: X = G U / z.
         let x = g * z_inv;
-        let speed = |x: &Vector4<C64>| (x[0] - x[1] * r) * (one - z_inv) / ts + x[3] * r;
-        let loop_gain = speed(&x) * (k[2] - 1.0) + x[0] * k[0] + x[1] * k[1] + x[3] * k[3];
+        let speed = (x[0] - x[1] * r) * (one - z_inv) / ts + x[3] * r;
+        let loop_gain = speed * (k[2] - 1.0) + x[0] * k[0] + x[1] * k[1] + x[3] * k[3];
         let inner = match self.inner {
             InnerRecord::Pid { kp, ki, kd } => {
                 C64::new(kp, 0.0) + z / (z - one) * (ki * ts) + (one - z_inv) * (kd / ts)
@@ -68,7 +68,7 @@ impl ClosedLoopModel {
             InnerRecord::P { kp } => C64::new(kp, 0.0),
         };
         let u = inner / (one - inner * loop_gain);
-        let t = [x[1] * u, speed(&x) * u, x[3] * u];
+        let t = [x[1] * u, speed * u, x[3] * u];
         t.iter()
             .all(|v| v.re.is_finite() && v.im.is_finite())
             .then_some(t)

@@ -91,15 +91,10 @@ pub fn estimate_from_spectrum(
             rhs[2 * i] = lhs.re;
             rhs[2 * i + 1] = lhs.im;
         }
-        // A bounded number of sweeps: nalgebra's unbounded SVD never returns on non-finite
-        // data (a record whose huge values overflow in the DFT).
-        if !a.iter().chain(rhs.iter()).all(|v| v.is_finite()) {
+        if !rhs.iter().all(|v| v.is_finite()) {
             return None;
         }
-        let solution = a
-            .try_svd(true, true, 5.0 * f64::EPSILON, super::SVD_SWEEPS)?
-            .solve(&rhs, 1e-12)
-            .ok()?;
+        let solution = super::bounded_svd(a)?.solve(&rhs, 1e-12).ok()?;
         for j in 0..4 {
             ad[(row, j)] = solution[j];
         }

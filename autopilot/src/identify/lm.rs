@@ -84,16 +84,14 @@ pub fn levenberg_marquardt(
         let jtj = jac.tr_mul(&jac);
         let jtr = jac.tr_mul(&DVector::from_column_slice(&r));
         let mut improved = false;
-        loop {
+        while lambda <= MAX_DAMPING {
             let mut a = jtj.clone();
             for j in 0..n {
                 a[(j, j)] += lambda * jtj[(j, j)].max(1e-12);
             }
+            // A damping too small to factor grows faster than one whose step was refused.
             let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
                 lambda *= 10.0;
-                if lambda > MAX_DAMPING {
-                    break;
-                }
                 continue;
             };
             for j in 0..n {
@@ -118,9 +116,6 @@ pub fn levenberg_marquardt(
                 }
             }
             lambda *= 4.0;
-            if lambda > MAX_DAMPING {
-                break;
-            }
         }
         if !improved {
             // No step lowers the cost: we are at a minimum to working precision.

@@ -33,6 +33,17 @@ use std::time::Instant;
 /// eigen-decomposition).
 const SVD_SWEEPS: usize = 1000;
 
+/// The SVD of `a` within [`SVD_SWEEPS`], `None` when `a` is not finite (nalgebra's unbounded
+/// SVD never returns on such data: a record whose huge values overflow) or it did not settle.
+fn bounded_svd(
+    a: nalgebra::DMatrix<f64>,
+) -> Option<nalgebra::SVD<f64, nalgebra::Dyn, nalgebra::Dyn>> {
+    if !a.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    a.try_svd(true, true, 5.0 * f64::EPSILON, SVD_SWEEPS)
+}
+
 use serde::Serialize;
 
 use crate::design::{ModelSource, design_lqr};
@@ -279,9 +290,8 @@ impl Problem<'_> {
     /// affine in them while the limit clips nothing, so one Gauss-Newton step from `guess` (its
     /// Jacobian from four more simulations, all five in one pass, the normal equations summed
     /// as they run) is the least-squares answer, if the limit clips nothing at the answer
-    /// either: the caller checks that ([`Problem::held_state`], or the validation's
-    /// simulation) and else fits by [`Problem::held_fit`]. `None` when the simulation is not
-    /// finite.
+    /// either: the caller checks that (by the validation's simulation) and else fits by
+    /// [`Problem::held_fit`]. `None` when the simulation is not finite.
     fn held_step(&mut self, p: &[f64; 8], guess: [f64; 4]) -> Option<([f64; 4], bool)> {
         if !PlanarModel::new(*p).is_usable() {
             return None;
@@ -339,8 +349,10 @@ impl Problem<'_> {
         })
     }
 
-    /// [`Problem::held_step`], checked: the answer when the limit clipped nothing there nor at
-    /// the answer, else [`Problem::held_fit`].
+    /// [`Problem::held_step`], checked by the estimation segment's own simulation: the answer
+    /// when the limit clipped nothing there nor at the answer, else [`Problem::held_fit`]
+    /// (the tests' way to the held state, without a validation period).
+    #[cfg(test)]
     fn held_state(&mut self, p: &[f64; 8], guess: [f64; 4]) -> Option<[f64; 4]> {
         let (answer, clipped) = self.held_step(p, guess)?;
         let clipped_at_answer = closed_loop::simulate_each(
@@ -456,20 +468,20 @@ pub fn identify_plane(
         }
     }
     let bins = multisine.bins(experiment.period);
-    // The bins the initial estimate and the lines fit read (the lines and the noise beside).
-    let read = {
-        let mut read = lines::bins_read(&bins, period_samples);
-        read.extend(bins.iter().filter(|&&b| b <= period_samples / 2));
-        read.sort_unstable();
-        read.dedup();
-        read
-    };
-    // u(k-1) only at the lines (the initial estimate's), the outputs beside them too.
+    // The lines the initial estimate reads (u(k-1) there only), and the bins the outputs are
+    // read at: those and the lines fit's noise bins beside them.
     let lines_below: Vec<usize> = bins
         .iter()
         .copied()
         .filter(|&b| b <= period_samples / 2)
         .collect();
+    let read = {
+        let mut read = lines::bins_read(&bins, period_samples);
+        read.extend(&lines_below);
+        read.sort_unstable();
+        read.dedup();
+        read
+    };
     let spectrum = spectrum::PeriodSpectrum::with_u_at(
         &spectrum::BinDft::at(period_samples, &read),
         &spectrum::BinDft::at(period_samples, &lines_below),
@@ -600,28 +612,32 @@ pub fn identify_plane(
         );
         (out, clipped, finite)
     };
+    // The initial state and offset with p held, and the validation's simulation from them,
+    // which (from the estimation segment's first sample on) is the held step's check: the step
+    // is the answer if the limit clipped nothing in the estimation segment (where the step
+    // fits), at the guess or at the step, and the outputs are finite; a clip after it is the
+    // validation's business. Else the damped fit.
+    let held_and_simulated = |problem: &mut Problem<'_>, p: &[f64; 8], guess: [f64; 4]| {
+        let (step, clipped) = problem.held_step(p, guess)?;
+        let (simulated, first_clip, finite) =
+            simulate_all(p, &[step[0], step[1], step[2]], step[3]);
+        if !clipped && finite && first_clip.is_none_or(|i| i >= estimation.len) {
+            return Some((step, simulated));
+        }
+        let held = problem.held_fit(p, guess)?;
+        Some((
+            held,
+            simulate_all(p, &[held[0], held[1], held[2]], held[3]).0,
+        ))
+    };
     let (x0, offset, simulated) = match state {
         Some((x0, offset)) => (x0, offset, simulate_all(&p, &x0, offset).0),
         None => {
-            // The initial state and offset with p held; the validation's simulation (from the
-            // estimation segment's first sample on) is the held step's check.
-            let not_finite =
-                || IdentifyError::Diverged("the simulation error is not finite".into());
-            let guess = [x0[0], x0[1], x0[2], offset0];
-            let (step, clipped) = problem.held_step(&p, guess).ok_or_else(not_finite)?;
-            let (simulated, clipped_here, finite) =
-                simulate_all(&p, &[step[0], step[1], step[2]], step[3]);
-            // The step is the answer if the limit clipped nothing in the estimation segment
-            // (where the step fits), at the guess or at the step; a clip after it is the
-            // validation's business.
-            let clipped_here = clipped_here.is_some_and(|i| i < estimation.len);
-            if clipped || clipped_here || !finite {
-                let held = problem.held_fit(&p, guess).ok_or_else(not_finite)?;
-                let x0 = [held[0], held[1], held[2]];
-                (x0, held[3], simulate_all(&p, &x0, held[3]).0)
-            } else {
-                ([step[0], step[1], step[2]], step[3], simulated)
-            }
+            let (held, simulated) =
+                held_and_simulated(&mut problem, &p, [x0[0], x0[1], x0[2], offset0]).ok_or_else(
+                    || IdentifyError::Diverged("the simulation error is not finite".into()),
+                )?;
+            ([held[0], held[1], held[2]], held[3], simulated)
         }
     };
     let measured_validation = &record.x[validation.start..validation.start + validation.len];
@@ -632,11 +648,12 @@ pub fn identify_plane(
         )));
     }
     let fit_truth_percent = truth.map(|tp| {
-        // The truth's own best initial state and offset on the same data.
-        let held = problem
-            .held_state(&tp, [x0[0], x0[1], x0[2], offset])
-            .unwrap_or([x0[0], x0[1], x0[2], offset]);
-        let (sim, _, _) = simulate_all(&tp, &[held[0], held[1], held[2]], held[3]);
+        // The truth's own best initial state and offset on the same data (the model's where
+        // there is none).
+        let sim = match held_and_simulated(&mut problem, &tp, [x0[0], x0[1], x0[2], offset]) {
+            Some((_, sim)) => sim,
+            None => simulate_all(&tp, &x0, offset).0,
+        };
         fits(measured_validation, &sim)
     });
     let lines = line_checks(

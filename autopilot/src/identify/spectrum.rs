@@ -23,6 +23,15 @@ use super::frequency_response::C64;
 const MIN_BLOCK: usize = 64;
 const MAX_BLOCK: usize = 1024;
 
+/// Detects the CPU's features once, before any transform is planned (rustfft dispatches on
+/// them): in a virtual machine each CPUID instruction traps to the hypervisor, about 0.1 ms in
+/// all on ours, which the first identification of a process paid otherwise. numpy detects them
+/// at import; `ballbot` calls this at start.
+pub fn detect_cpu_features() {
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    let _ = std::arch::is_x86_feature_detected!("avx");
+}
+
 /// The forward transform of `len` points, planned once per process: planning one costs about
 /// as much as running it a few times, and the identification of each plane, and the line
 /// checks after it, want the same lengths (numpy's FFT keeps its plans too).
@@ -111,11 +120,6 @@ impl BinDft {
         }
     }
 
-    /// The bins, in the order of [`BinDft::pair`]'s values.
-    pub fn bins(&self) -> &[usize] {
-        &self.bins
-    }
-
     /// The DFTs at the bins of `a` and `b` (the first `n` values of each; zeros past their
     /// end) from one complex transform of `z = a + j b`: `A_k = (Z_k + conj Z_{n-k}) / 2`,
     /// `B_k = (Z_k - conj Z_{n-k}) / 2j`.
@@ -183,8 +187,8 @@ impl BinDft {
 pub struct PeriodSpectrum {
     /// Samples in the period.
     pub n: usize,
-    /// For each bin `0..=n/2`, its place in the values (`u32::MAX`: not computed).
-    index: Vec<u32>,
+    /// The bins computed, in the order of the values.
+    bins: Vec<usize>,
     /// `D_k`.
     d: Vec<C64>,
     /// `Y_k` of tilt, pos', tilt'.
@@ -192,8 +196,8 @@ pub struct PeriodSpectrum {
     /// The DFT of `u(k-1)` (the plant's input, one sample of delay; `u(start-1)` is taken as
     /// `u(start)` at the record's first sample), at its own bins.
     u_delayed: Vec<C64>,
-    /// For each bin `0..=n/2`, its place in `u_delayed` (`u32::MAX`: not computed).
-    u_index: Vec<u32>,
+    /// The bins of `u_delayed`.
+    u_bins: Vec<usize>,
 }
 
 impl PeriodSpectrum {
@@ -229,32 +233,25 @@ impl PeriodSpectrum {
         let y = (0..tilt.len())
             .map(|k| [tilt[k], speed[k], rate[k]])
             .collect();
-        let index_of = |bins: &[usize]| {
-            let mut index = vec![u32::MAX; n / 2 + 1];
-            for (i, &b) in bins.iter().enumerate() {
-                index[b] = i as u32;
-            }
-            index
-        };
         Self {
             n,
-            index: index_of(&dft.bins),
+            bins: dft.bins.clone(),
             d,
             y,
             u_delayed,
-            u_index: index_of(&u_dft.bins),
+            u_bins: u_dft.bins.clone(),
         }
+    }
+
+    /// Where `bin` is among `bins` (a hundred at most are read, a few hundred times).
+    fn slot_in(bins: &[usize], bin: usize) -> usize {
+        bins.iter()
+            .position(|&b| b == bin)
+            .unwrap_or_else(|| panic!("bin {bin} of the period's DFT was not computed"))
     }
 
     fn slot(&self, bin: usize) -> usize {
-        Self::slot_in(&self.index, bin)
-    }
-
-    fn slot_in(index: &[u32], bin: usize) -> usize {
-        match index.get(bin) {
-            Some(&i) if i != u32::MAX => i as usize,
-            _ => panic!("bin {bin} of the period's DFT was not computed"),
-        }
+        Self::slot_in(&self.bins, bin)
     }
 
     /// `D_k`.
@@ -272,7 +269,7 @@ impl PeriodSpectrum {
 
     /// The DFT of `u(k-1)` (panics as [`PeriodSpectrum::d`]).
     pub fn u_delayed(&self, bin: usize) -> C64 {
-        self.u_delayed[Self::slot_in(&self.u_index, bin)]
+        self.u_delayed[Self::slot_in(&self.u_bins, bin)]
     }
 }
 
