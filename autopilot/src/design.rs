@@ -48,6 +48,14 @@ pub struct LqrDesign {
     pub residual: f64,
 }
 
+impl LqrDesign {
+    /// Whether the closed loop it gives on its model is stable: every eigenvalue inside the
+    /// unit circle. The one rule for accepting a model and for holding a robot on it.
+    pub fn stabilises(&self) -> bool {
+        self.max_abs_eig < 1.0
+    }
+}
+
 /// Designs the LQR of a model with the LQR parameters, at period `ts`.
 ///
 /// # Errors

@@ -353,9 +353,7 @@ impl Core {
     }
 
     fn model_accepted(&self) -> bool {
-        self.lqr
-            .iter()
-            .any(|d| d.is_some_and(|d| d.max_abs_eig < 1.0))
+        self.lqr.iter().any(|d| d.is_some_and(|d| d.stabilises()))
     }
 
     fn set_mode(&mut self, to: Mode, events: &mut Events) {

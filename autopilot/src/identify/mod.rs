@@ -677,7 +677,7 @@ pub fn identify_plane(
     } else {
         match &design {
             Err(e) => (false, format!("no LQR can be designed on it: {e}")),
-            Ok(d) if d.max_abs_eig >= 1.0 => (
+            Ok(d) if !d.stabilises() => (
                 false,
                 format!(
                     "its LQR does not stabilise it (max |eig| {:.4})",

@@ -609,7 +609,7 @@ fn safe_mode(core: &Core) -> Option<Mode> {
     // The core's own rule: LQR with any plane's accepted (stabilising) model.
     let accepted = Plane::BOTH
         .iter()
-        .any(|p| core.lqr(*p).is_some_and(|d| d.max_abs_eig < 1.0));
+        .any(|p| core.lqr(*p).is_some_and(|d| d.stabilises()));
     let target = if accepted { Mode::Lqr } else { Mode::Balance };
     (core.mode() != target && !(core.mode() == Mode::Lqr && target == Mode::Balance))
         .then_some(target)
