@@ -4,7 +4,7 @@
 //! `target/identify-bench-experiment.json` for `bench/identify_scipy.py`.
 
 use autopilot::identify::experiment::Experiment;
-use autopilot::identify::{IdentifySettings, Method, identify_plane};
+use autopilot::identify::{ExperimentFile, IdentifySettings, Method, identify_plane};
 use autopilot::runtime::run;
 use autopilot::sitl::record_identify_config;
 use autopilot::{Core, Params};
@@ -23,7 +23,6 @@ fn experiment() -> Experiment {
 
 fn bench(c: &mut Criterion) {
     let experiment = experiment();
-    let params = Params::default();
     let mut group = c.benchmark_group("identify");
     group.sample_size(10);
     for (name, method) in [
@@ -36,15 +35,7 @@ fn bench(c: &mut Criterion) {
         };
         group.bench_function(name, |b| {
             b.iter(|| {
-                identify_plane(
-                    &experiment,
-                    &experiment.planes[0],
-                    &params,
-                    &settings,
-                    None,
-                    None,
-                )
-                .unwrap()
+                identify_plane(&experiment, &experiment.planes[0], &settings, None, None).unwrap()
             })
         });
     }

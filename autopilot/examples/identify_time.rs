@@ -7,9 +7,10 @@
 //! `bench/identify_lines_scipy.py` reads it.
 //! `cargo run --release -p autopilot --example identify_time -- EXPERIMENT [RUNS]`.
 
+use autopilot::FromParams;
 use autopilot::Params;
 use autopilot::identify::experiment::Experiment;
-use autopilot::identify::{IdentifySettings, identify_plane};
+use autopilot::identify::{ExperimentFile, IdentifySettings, identify_plane};
 
 /// The median (of an even count, the mean of the middle two) and the least.
 fn median_and_least(mut v: Vec<f64>) -> (f64, f64) {
@@ -44,7 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut fit = Vec::with_capacity(runs);
         let mut whole = Vec::with_capacity(runs);
         for _ in 0..runs {
-            let id = identify_plane(&experiment, record, &params, &settings, None, None)?;
+            let id = identify_plane(&experiment, record, &settings, None, None)?;
             fit.push(id.fit_seconds);
             whole.push(id.seconds);
         }

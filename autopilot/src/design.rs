@@ -1,62 +1,15 @@
-//! LQR designs from a model, done outside the control tick (it allocates and iterates).
+//! The LQR design at the autopilot's boundary: the `LQR_*` parameters as weights, and a plane's
+//! model in the `MDL_*` parameters.
 
-use crate::lqr::{LqrError, dlqr};
-use crate::model::{PlanarModel, V4};
+pub use ballbot_control::design::{LqrDesign, LqrWeights, ModelSource};
+use ballbot_control::lqr::LqrError;
+
+use crate::model::PlanarModel;
 use crate::params::{P, Params};
-use nalgebra::SVector;
+use crate::settings::FromParams;
 
-/// Where a model came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ModelSource {
-    /// The `MDL_*` parameters.
-    Params,
-    /// The simulated plant's own linearization (SITL).
-    Truth,
-    /// Closed-loop identification.
-    Identified,
-}
-
-impl ModelSource {
-    /// snake_case name.
-    pub fn name(self) -> &'static str {
-        match self {
-            ModelSource::Params => "params",
-            ModelSource::Truth => "truth",
-            ModelSource::Identified => "identified",
-        }
-    }
-}
-
-/// An LQR designed for one plane.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LqrDesign {
-    /// The model it was designed on.
-    pub model: PlanarModel,
-    /// Where that came from.
-    pub source: ModelSource,
-    /// `u = -K x`; `k[4]` on the previous command when designed with the delay, else 0.
-    pub k: [f64; 5],
-    /// Whether the delay state is part of the design.
-    pub with_delay: bool,
-    /// State weights.
-    pub q: [f64; 4],
-    /// Input weight.
-    pub r: f64,
-    /// Largest closed-loop eigenvalue magnitude (below 1: stable).
-    pub max_abs_eig: f64,
-    /// Relative residual of the Riccati equation.
-    pub residual: f64,
-}
-
-impl LqrDesign {
-    /// Whether the closed loop it gives on its model is stable: every eigenvalue inside the
-    /// unit circle. The one rule for accepting a model and for holding a robot on it.
-    pub fn stabilises(&self) -> bool {
-        self.max_abs_eig < 1.0
-    }
-}
-
-/// Designs the LQR of a model with the LQR parameters, at period `ts`.
+/// Designs the LQR of a model with the LQR parameters, at period `ts`
+/// ([`ballbot_control::design_lqr`] with the weights [`FromParams`] gives).
 ///
 /// # Errors
 /// [`LqrError`] when the Riccati equation has no stabilizing solution.
@@ -66,43 +19,7 @@ pub fn design_lqr(
     params: &Params,
     ts: f64,
 ) -> Result<LqrDesign, LqrError> {
-    let q = [
-        params.get(P::LQR_Q_Y),
-        params.get(P::LQR_Q_TH),
-        params.get(P::LQR_Q_YD),
-        params.get(P::LQR_Q_THD),
-    ];
-    let r = params.get(P::LQR_R);
-    let with_delay = params.get(P::LQR_DELAY) >= 0.5;
-    let discrete = model.discretize(ts);
-    let (k, max_abs_eig, residual) = if with_delay {
-        let delayed = discrete.with_input_delay();
-        let qv = SVector::<f64, 5>::new(q[0], q[1], q[2], q[3], 0.0);
-        let lqr = dlqr(&delayed.a, &delayed.b, &qv, r)?;
-        (
-            [lqr.k[0], lqr.k[1], lqr.k[2], lqr.k[3], lqr.k[4]],
-            lqr.max_abs_eig,
-            lqr.residual,
-        )
-    } else {
-        let qv = V4::new(q[0], q[1], q[2], q[3]);
-        let lqr = dlqr::<4>(&discrete.a, &discrete.b, &qv, r)?;
-        (
-            [lqr.k[0], lqr.k[1], lqr.k[2], lqr.k[3], 0.0],
-            lqr.max_abs_eig,
-            lqr.residual,
-        )
-    };
-    Ok(LqrDesign {
-        model: *model,
-        source,
-        k,
-        with_delay,
-        q,
-        r,
-        max_abs_eig,
-        residual,
-    })
+    ballbot_control::design_lqr(model, source, &LqrWeights::from_params(params), ts)
 }
 
 /// The model in the `MDL_*` parameters of a plane, if `MDL_USE` is set.
@@ -178,5 +95,14 @@ mod tests {
             );
             assert!(d.max_abs_eig < 1.0);
         }
+    }
+
+    #[test]
+    fn a_model_stored_in_the_parameters_is_read_back() {
+        let mut params = Params::default();
+        let p = [-4.3, -96.7, 0.022, 40.9, 418.2, -0.095, 10.5, -45.3];
+        store_model(&mut params, hal::Plane::Y, &p).unwrap();
+        assert_eq!(params_model(&params, hal::Plane::Y).map(|m| m.p), Some(p));
+        assert_eq!(params_model(&params, hal::Plane::X), None);
     }
 }

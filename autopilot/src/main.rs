@@ -8,9 +8,10 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
+use autopilot::FromParams;
 use autopilot::Params;
 use autopilot::identify::experiment::Experiment;
-use autopilot::identify::{IdentifySettings, identify_plane};
+use autopilot::identify::{ExperimentFile, IdentifySettings, identify_plane};
 use autopilot::mission::shortcuts::Shortcut;
 use autopilot::report::Report;
 use autopilot::runtime::Speed;
@@ -391,7 +392,7 @@ fn identify_command(
         let results: Vec<_> = records
             .iter()
             .map(|record| {
-                let result = identify_plane(data, record, params, &settings, None, None);
+                let result = identify_plane(data, record, &settings, None, None);
                 (record.plane.clone(), result)
             })
             .collect();

@@ -8,6 +8,7 @@
 use std::time::{Duration, Instant};
 
 use autopilot::gcs::{Context, ParamMirror, mission_path, plan};
+use autopilot::identify::ExperimentFile;
 use autopilot::identify::experiment::Experiment;
 use autopilot::{Core, Params};
 use hal::dialect::MavMessage as HalMessage;
@@ -122,17 +123,9 @@ pub fn mission_script(bytes: &[u8]) {
 pub fn experiment_file(bytes: &[u8]) {
     let text = String::from_utf8_lossy(bytes);
     if let Ok(experiment) = Experiment::from_json(&text) {
-        let params = Params::default();
         let settings = autopilot::identify::IdentifySettings::default();
         for record in &experiment.planes {
-            let _ = autopilot::identify::identify_plane(
-                &experiment,
-                record,
-                &params,
-                &settings,
-                None,
-                None,
-            );
+            let _ = autopilot::identify::identify_plane(&experiment, record, &settings, None, None);
         }
     }
 }

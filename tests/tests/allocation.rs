@@ -92,7 +92,7 @@ fn the_control_tick_allocates_nothing_in_any_mode() {
         counted += usize::from(counting);
         if let Some(step) = core.last_mpc(Plane::Y)
             && step.time_us == frame.time_us
-            && step.kind == SolveKind::ActiveSet
+            && step.kind == SolveKind::LeastDistance
         {
             constrained += 1;
         }

@@ -8,6 +8,7 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
+use autopilot::identify::ExperimentFile;
 use autopilot::identify::experiment::{
     Experiment, InnerRecord, LoopRecord, MultisineRecord, PlaneRecord,
 };

@@ -4,6 +4,7 @@
 
 use std::path::PathBuf;
 
+use autopilot::identify::ExperimentFile;
 use autopilot::identify::direct::direct_least_squares;
 use autopilot::identify::experiment::Experiment;
 use autopilot::identify::{
@@ -49,7 +50,6 @@ fn identify(
     identify_plane(
         experiment,
         &experiment.planes[0],
-        &Params::default(),
         &settings,
         Some(truth),
         initial,
@@ -275,7 +275,6 @@ fn identify_seeds(seeds: std::ops::RangeInclusive<u64>) -> [Vec<Run>; 2] {
                                 let id = identify_plane(
                                     &experiment,
                                     &experiment.planes[0],
-                                    &Params::default(),
                                     &settings,
                                     Some(truth),
                                     None,

@@ -292,6 +292,7 @@ impl Core {
     }
 
     /// Tests: treat every MPC solve as failed.
+    #[cfg(any(test, feature = "test-hooks"))]
     pub fn force_mpc_failure(&mut self, on: bool) {
         self.tracking.force_failure(on);
     }

@@ -65,17 +65,13 @@ pub fn write_identification_figures(
     let Some(period) = identify_periods(log)?.pop() else {
         return Ok(Vec::new());
     };
-    let settings = crate::identify::IdentifySettings::from_params(&period.params);
+    let settings =
+        <crate::identify::IdentifySettings as crate::FromParams>::from_params(&period.params);
     let mut written = Vec::new();
     for record in &period.experiment.planes {
-        let Ok(id) = crate::identify::identify_plane(
-            &period.experiment,
-            record,
-            &period.params,
-            &settings,
-            None,
-            None,
-        ) else {
+        let Ok(id) =
+            crate::identify::identify_plane(&period.experiment, record, &settings, None, None)
+        else {
             continue;
         };
         for ext in ["png", "svg"] {

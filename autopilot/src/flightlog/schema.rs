@@ -177,7 +177,7 @@ pub fn mpc() -> Value {
             ("status", string("ok or failed")),
             (
                 "solver",
-                string("Unconstrained, ActiveSet, GoldfarbIdnani, Clarabel or Failed"),
+                string("Unconstrained, LeastDistance, GoldfarbIdnani, Clarabel or Failed"),
             ),
             ("u0", number("the first input, steps/s")),
             (

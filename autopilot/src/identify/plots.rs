@@ -7,8 +7,9 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::LineCheck;
 use super::closed_loop::Outputs;
+use super::experiment::{Experiment, PlaneRecord};
+use super::{Identification, LineCheck, validation_outputs};
 
 /// Why a plot was not written.
 #[derive(Debug, thiserror::Error)]
@@ -18,6 +19,58 @@ pub struct PlotError {
     pub path: String,
     /// What went wrong.
     pub message: String,
+}
+
+/// Writes the identification's figures into `dir`: `identification_{plane}_fit.{ext}` (the
+/// first 20 s of the validation period), `identification_{plane}_parameters.{ext}` (each p's
+/// predicted standard deviation) and `identification_{plane}_lines.{ext}`.
+///
+/// # Errors
+/// [`PlotError`].
+pub fn write_plots(
+    dir: &std::path::Path,
+    ext: &str,
+    experiment: &Experiment,
+    record: &PlaneRecord,
+    id: &Identification,
+) -> Result<Vec<std::path::PathBuf>, PlotError> {
+    let mut written = Vec::new();
+    if let Some((measured, simulated)) = validation_outputs(experiment, record, id) {
+        let n = ((20.0 / experiment.ts) as usize).min(measured.len());
+        let path = dir.join(format!("identification_{}_fit.{ext}", id.plane));
+        let title = format!(
+            "plane {}: measured vs model on validation data (fits {:.1} / {:.1} / {:.1} %)",
+            id.plane, id.fit_percent.tilt, id.fit_percent.pos_rate, id.fit_percent.tilt_rate
+        );
+        plot_fit(
+            &path,
+            &title,
+            &measured[..n],
+            &simulated[..n],
+            experiment.ts,
+        )?;
+        written.push(path);
+    }
+    if let Some(sigma) = &id.p_sigma {
+        let path = dir.join(format!("identification_{}_parameters.{ext}", id.plane));
+        let worst = (0..8)
+            .map(|i| 100.0 * sigma[i] / id.p[i].abs())
+            .fold(0.0, f64::max);
+        let title = format!(
+            "plane {}: predicted standard deviation of p1..p8 (largest {worst:.2} %)",
+            id.plane
+        );
+        plot_parameters(&path, &title, &id.p, sigma)?;
+        written.push(path);
+    }
+    let path = dir.join(format!("identification_{}_lines.{ext}", id.plane));
+    plot_lines(
+        &path,
+        &format!("plane {}: response to d at the excited lines", id.plane),
+        &id.lines,
+    )?;
+    written.push(path);
+    Ok(written)
 }
 
 fn failed(path: &Path, e: impl std::fmt::Display) -> PlotError {

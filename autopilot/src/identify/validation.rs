@@ -5,8 +5,10 @@
 //! clamps by `u_max` and sizes its segments by `period / ts`: each check here stands in front of
 //! one of those.
 
-use super::experiment::{Experiment, InnerRecord, LoopRecord, MultisineRecord, PlaneRecord};
 use crate::params::P;
+use ballbot_control::identify::experiment::{
+    Experiment, InnerRecord, LoopRecord, MultisineRecord, PlaneRecord,
+};
 
 /// The experiment format this build reads.
 pub const VERSION: u32 = 1;
@@ -63,12 +65,23 @@ fn finite_all<'a>(field: &str, values: impl Iterator<Item = &'a f64>) -> Result<
     Ok(())
 }
 
-impl Experiment {
-    /// Checks every field identification reads (see the module's documentation).
-    ///
-    /// # Errors
-    /// The first field that is wrong, with the value and what is allowed.
-    pub fn validate(&self) -> Result<(), InvalidField> {
+/// Checks every field identification reads (see the module's documentation).
+///
+/// # Errors
+/// The first field that is wrong, with the value and what is allowed.
+pub fn validate(experiment: &Experiment) -> Result<(), InvalidField> {
+    experiment.validate()
+}
+
+/// The checks, on the experiment and each of its parts.
+trait Checks {
+    fn validate(&self) -> Result<(), InvalidField>;
+    fn validate_plane(&self, at: &str, record: &PlaneRecord) -> Result<(), InvalidField>;
+    fn validate_multisine(&self, at: &str, m: &MultisineRecord) -> Result<(), InvalidField>;
+}
+
+impl Checks for Experiment {
+    fn validate(&self) -> Result<(), InvalidField> {
         if self.version != VERSION {
             return Err(invalid(
                 "version",
@@ -218,7 +231,7 @@ fn validate_controller(at: &str, c: &LoopRecord) -> Result<(), InvalidField> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::identify::multisine::{Multisine, Phases};
+    use ballbot_control::identify::multisine::{Multisine, Phases};
 
     /// A small valid experiment: 2 periods of 1 s at 200 Hz, one plane.
     fn valid() -> Experiment {

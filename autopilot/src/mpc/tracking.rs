@@ -67,6 +67,8 @@ pub struct Tracker {
     tick: u64,
     horizon_refs: [Vec<f64>; 2],
     last: [Option<MpcStep>; 2],
+    /// Every solve fails (tests of what a failure does).
+    #[cfg(any(test, feature = "test-hooks"))]
     force_failure: bool,
 }
 
@@ -83,6 +85,7 @@ impl Default for Tracker {
             tick: 0,
             horizon_refs: [Vec::new(), Vec::new()],
             last: [None, None],
+            #[cfg(any(test, feature = "test-hooks"))]
             force_failure: false,
         }
     }
@@ -138,6 +141,7 @@ impl Tracker {
     }
 
     /// Tests: treat every solve as failed.
+    #[cfg(any(test, feature = "test-hooks"))]
     pub fn force_failure(&mut self, on: bool) {
         self.force_failure = on;
     }
@@ -222,7 +226,9 @@ impl Tracker {
                 }
                 let z0 = [s[0] - loops[i].hold, s[1], s[2], s[3], loops[i].previous];
                 let lowpass = self.filters[i].memory();
-                let (u0, kind) = mpc.solve(&z0, &lowpass, refs, self.force_failure);
+                #[cfg(any(test, feature = "test-hooks"))]
+                mpc.fail_solves(self.force_failure);
+                let (u0, kind) = mpc.solve(&z0, &lowpass, refs);
                 self.raw[i] = u0;
                 let mut predicted = [0.0f32; MAX_HORIZON];
                 mpc.predicted_positions(kind, &mut predicted);

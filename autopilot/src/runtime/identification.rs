@@ -7,10 +7,11 @@ use std::thread::JoinHandle;
 
 use hal::Plane;
 
+use crate::FromParams;
 use crate::core::Core;
 use crate::design::ModelSource;
 use crate::identify::experiment::{Experiment, LoopRecord, PlaneRecord};
-use crate::identify::{Identification, IdentifyError, IdentifySettings, identify};
+use crate::identify::{ExperimentFile, Identification, IdentifyError, IdentifySettings, identify};
 use crate::model::PlanarModel;
 use crate::{P, Params, TickOutput};
 
@@ -171,7 +172,7 @@ impl Identifier {
         let truth = config.truth;
         self.worker = Some(std::thread::spawn(move || {
             let settings = IdentifySettings::from_params(&params);
-            identify(&experiment, &params, &settings, truth)
+            identify(&experiment, &settings, truth)
                 .into_iter()
                 .zip(&experiment.planes)
                 .map(|(result, record)| IdentifyOutcome {

@@ -438,7 +438,7 @@ impl MissionPort {
         let reply = match env.identifier.take_recording() {
             Some(experiment) => {
                 if let Some(path) = &env.identify.experiment_path
-                    && let Err(e) = experiment.save(path)
+                    && let Err(e) = crate::identify::ExperimentFile::save(&experiment, path)
                 {
                     tracing::error!(error = %e, "cannot save the experiment");
                 }

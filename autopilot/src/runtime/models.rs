@@ -20,7 +20,7 @@ pub fn design_plane(
 ) -> Result<(), crate::lqr::LqrError> {
     let ts = core.params().loop_period();
     let design = design_lqr(model, source, core.params(), ts)?;
-    let settings = crate::mpc::MpcSettings::new(core.params());
+    let settings = <crate::mpc::MpcSettings as crate::FromParams>::from_params(core.params());
     match crate::mpc::DualModeMpc::new(&design, settings, ts) {
         Ok(mpc) => {
             core.set_lqr(plane, Some(design));

@@ -200,7 +200,7 @@ impl RunStats {
             counts.solves += 1;
             match step.kind {
                 SolveKind::Failed => counts.failures += 1,
-                SolveKind::ActiveSet | SolveKind::GoldfarbIdnani => counts.constrained += 1,
+                SolveKind::LeastDistance | SolveKind::GoldfarbIdnani => counts.constrained += 1,
                 SolveKind::Clarabel => {
                     counts.constrained += 1;
                     counts.clarabel += 1;

@@ -137,7 +137,7 @@ impl StateEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hal::{Plant, PlantParams};
+    use crate::testing;
 
     fn noise() -> EstimatorNoise {
         EstimatorNoise {
@@ -151,8 +151,7 @@ mod tests {
     #[test]
     fn the_gain_is_designed_at_every_noise_level_the_parameters_allow() {
         // The corners of the EST_* ranges (and the defaults): the doubling converges.
-        let lin = Plant::new(PlantParams::default(), 0).linearize();
-        let model = PlanarModel::from_ab(&lin.a, &lin.b);
+        let model = testing::ballbot();
         for acceleration in [[1e-6, 1e-6], [0.05, 0.5], [100.0, 1000.0]] {
             for (tilt, rate) in [(1e-4f64, 1e-4f64), (0.05, 0.2), (10.0, 100.0)] {
                 let n = EstimatorNoise {
@@ -171,8 +170,7 @@ mod tests {
     fn the_estimate_follows_the_model_and_is_quieter_than_the_measured_speed() {
         // GIVEN the default plant's linear model under a known command, measured with a speed
         // quantised to 12.7 mm/s and noisy tilts
-        let lin = Plant::new(PlantParams::default(), 0).linearize();
-        let model = PlanarModel::from_ab(&lin.a, &lin.b);
+        let model = testing::ballbot();
         let ts = 0.005;
         let d = model.discretize(ts);
         let mut est = StateEstimator::new(&model, ts, &noise()).unwrap();
@@ -187,8 +185,13 @@ mod tests {
             ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
         };
         // The LQR on the delayed model, and a multisine on top so the state keeps moving.
-        let params = crate::Params::default();
-        let design = crate::design_lqr(&model, crate::ModelSource::Truth, &params, ts).unwrap();
+        let design = crate::design_lqr(
+            &model,
+            crate::ModelSource::Truth,
+            &testing::lqr_weights(),
+            ts,
+        )
+        .unwrap();
         for step in 0..4000 {
             let quantum = 0.0127;
             let speed = (x[2] / quantum + noise()).round() * quantum;

@@ -1,11 +1,11 @@
 //! What an IDENTIFY run records, per excited plane: the excitation `d`, the measured states,
 //! the commands sent and the inner loop's state, with the loop's gains as they ran. It is the
-//! input of identification, online and offline (`ballbot identify FILE`).
+//! input of identification, online and offline.
 
 use serde::{Deserialize, Serialize};
 
 use super::multisine::Multisine;
-use crate::control::{DoubleLoopGains, InnerLoop};
+use crate::controllers::{DoubleLoopGains, InnerLoop};
 
 /// The inner loop as it ran.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -137,96 +137,10 @@ pub struct Experiment {
     pub planes: Vec<PlaneRecord>,
 }
 
-/// Why an experiment file was refused.
-#[derive(Debug, thiserror::Error)]
-pub enum ExperimentFileError {
-    /// Reading or writing.
-    #[error("experiment file {path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// Not an experiment.
-    #[error("experiment file {path} is not an IDENTIFY recording: {message}")]
-    Format {
-        /// The file.
-        path: String,
-        /// The parser's message.
-        message: String,
-    },
-    /// An experiment, but one identification cannot use.
-    #[error("experiment file {path} is refused: {invalid}")]
-    Invalid {
-        /// The file.
-        path: String,
-        /// The field and why.
-        invalid: super::validation::InvalidField,
-    },
-}
-
-impl Experiment {
-    /// Writes it as JSON.
-    ///
-    /// # Errors
-    /// [`ExperimentFileError::Io`].
-    pub fn save(&self, path: &std::path::Path) -> Result<(), ExperimentFileError> {
-        let json = serde_json::to_string(self).expect("an experiment serializes");
-        std::fs::write(path, json).map_err(|source| ExperimentFileError::Io {
-            path: path.display().to_string(),
-            source,
-        })
-    }
-
-    /// Reads one and checks it ([`Experiment::validate`]).
-    ///
-    /// # Errors
-    /// [`ExperimentFileError`] naming the file (and, for a field identification cannot use,
-    /// the field, its value and what is allowed).
-    pub fn load(path: &std::path::Path) -> Result<Self, ExperimentFileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ExperimentFileError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Self::from_json(&text).map_err(|e| match e {
-            ExperimentFileError::Format { message, .. } => ExperimentFileError::Format {
-                path: path.display().to_string(),
-                message,
-            },
-            ExperimentFileError::Invalid { invalid, .. } => ExperimentFileError::Invalid {
-                path: path.display().to_string(),
-                invalid,
-            },
-            io => io,
-        })
-    }
-
-    /// Parses and checks the JSON of one (the file's path left empty in the error).
-    ///
-    /// # Errors
-    /// [`ExperimentFileError::Format`] or [`ExperimentFileError::Invalid`].
-    pub fn from_json(text: &str) -> Result<Self, ExperimentFileError> {
-        let experiment: Self =
-            serde_json::from_str(text).map_err(|e| ExperimentFileError::Format {
-                path: String::new(),
-                message: e.to_string(),
-            })?;
-        experiment
-            .validate()
-            .map_err(|invalid| ExperimentFileError::Invalid {
-                path: String::new(),
-                invalid,
-            })?;
-        Ok(experiment)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::PidGains;
+    use crate::controllers::PidGains;
 
     #[test]
     fn a_pid_double_loop_is_recorded_with_its_gains_and_limit() {

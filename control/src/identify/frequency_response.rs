@@ -84,9 +84,7 @@ mod tests {
 
     /// The default plant's linearization.
     pub(crate) fn truth() -> [f64; 8] {
-        hal::Plant::new(hal::PlantParams::default(), 1)
-            .linearize()
-            .paper_parameters()
+        crate::testing::ballbot().p
     }
 
     fn pid_loop() -> LoopRecord {
