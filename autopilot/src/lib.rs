@@ -20,6 +20,7 @@ pub mod mission;
 pub mod mode;
 pub mod model;
 pub mod mpc;
+pub mod offline;
 pub mod params;
 pub mod replay;
 pub mod report;
