@@ -51,6 +51,37 @@ impl ReplayReport {
     pub fn matches(&self) -> bool {
         self.first_difference.is_none() && self.compared == self.ticks
     }
+
+    /// Why the replay does not match the log, one sentence; none when it matches.
+    pub fn mismatch(&self) -> Option<String> {
+        match &self.first_difference {
+            None if self.matches() => None,
+            None => Some(format!(
+                "{} ticks have no logged motor command to compare",
+                self.ticks - self.compared
+            )),
+            Some(d) => Some(format!(
+                "the motor commands differ first at {:.3} s (tick {}): logged {:?} enable {}, replayed {:?} enable {}",
+                d.t,
+                d.tick,
+                d.logged.step_rate,
+                d.logged.enable,
+                d.replayed.step_rate,
+                d.replayed.enable
+            )),
+        }
+    }
+}
+
+/// What was replayed and compared, one line.
+impl std::fmt::Display for ReplayReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} ticks replayed, {} commands fed, {} models installed, {} motor commands compared",
+            self.ticks, self.commands, self.models, self.compared
+        )
+    }
 }
 
 fn bad(log: &FlightLog, what: String) -> LogError {
