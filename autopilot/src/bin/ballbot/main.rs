@@ -45,7 +45,7 @@ enum Cmd {
     /// Check a mission script without running it: its syntax, and every function it calls
     /// with its number of arguments (errors with line and column; exit status 1).
     Check(check::CheckArgs),
-    /// Review a flight log (MCAP): info, export, recover.
+    /// Review a flight log (MCAP): info, export, plot, recover.
     Log {
         #[command(subcommand)]
         action: log::LogCmd,
