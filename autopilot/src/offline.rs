@@ -254,3 +254,27 @@ fn identify_source(source: Source, plane: Option<&str>) -> Identified {
         outcomes,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_period_of_an_experiment_file_is_refused_naming_the_file() {
+        let err = sources(Path::new("/nonexistent/run.json"), None, Some(1), None).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "--period is for a flight log; /nonexistent/run.json is an experiment file"
+        );
+    }
+
+    #[test]
+    fn no_sources_keep_no_model() {
+        let none = Sources {
+            periods: Some(0),
+            sources: Vec::new(),
+        };
+        let done = identify(none, None).unwrap();
+        assert!(done.identified.is_empty() && done.kept().is_none());
+    }
+}
