@@ -9,7 +9,6 @@
 //! run is in lockstep at full speed, so a campaign's report is the same whatever `--jobs`
 //! (only its wall times differ).
 
-pub mod cli;
 pub mod draw;
 pub mod figure;
 pub mod goal;

@@ -56,7 +56,7 @@ enum Cmd {
     /// The paper's pipeline on many plants drawn around a plant file, in parallel: each
     /// plant's identification against its own linearization, its 20 cm step, the spread
     /// (a table, campaign.json, campaign.md, errors.png/svg). Exit status 1 if a plant failed.
-    Campaign(autopilot::campaign::cli::CampaignArgs),
+    Campaign(campaign::CampaignArgs),
     /// List the parameters (name, value, range, unit, description).
     Params(params::ParamsArgs),
 }
