@@ -18,6 +18,7 @@ pub mod identify;
 pub mod mission;
 pub mod mode;
 pub mod mpc;
+pub mod offline;
 pub mod params;
 pub mod replay;
 pub mod report;

@@ -1,13 +1,15 @@
-//! `ballbot campaign`'s flags, each checked when the command line is parsed: a plant file that
-//! does not load, `--plants 0`, a spread outside (0, 1), `--jobs 0` never start a campaign.
+//! `ballbot campaign`: the paper's pipeline on many plants. Its flags are each checked when
+//! the command line is parsed: a plant file that does not load, `--plants 0`, a spread outside
+//! (0, 1), `--jobs 0` never start a campaign.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
+use anyhow::Result;
+use autopilot::Params;
+use autopilot::campaign::CampaignOptions;
+use autopilot::campaign::draw::Spread;
 use hal::PlantParams;
-
-use super::CampaignOptions;
-use super::draw::Spread;
-use crate::Params;
 
 /// The most plants one campaign draws.
 pub const MAX_PLANTS: usize = 10_000;
@@ -53,10 +55,30 @@ impl CampaignArgs {
             plants: self.plants,
             spread: self.spread,
             seed: self.seed,
-            jobs: self.jobs.unwrap_or_else(super::pool::default_jobs),
+            jobs: self
+                .jobs
+                .unwrap_or_else(autopilot::campaign::pool::default_jobs),
             out: self.out.clone(),
         }
     }
+}
+
+/// Runs the campaign, prints the table, writes the report; fails if a plant did.
+pub fn campaign(args: &CampaignArgs) -> Result<ExitCode> {
+    let options = args.options();
+    let report = autopilot::campaign::run_campaign(&options, |line| eprintln!("{line}"))?;
+    print!("{}", report.table());
+    for path in autopilot::campaign::write_report(&report, &options.out)? {
+        println!("  written: {}", path.display());
+    }
+    if report.summary.failed > 0 {
+        anyhow::bail!(
+            "{} of {} plants failed (the verdict column says why)",
+            report.summary.failed,
+            report.summary.plants
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// A plant file that loads and is physical.
