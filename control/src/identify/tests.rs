@@ -1,5 +1,7 @@
 //! Tests of the identification's steps on records simulated with known parameters.
 
+use super::closed_loop::{self, Segment, simulate};
+use super::simulation_error::{Problem, minimum_norm_step, std_dev};
 use super::*;
 use crate::testing;
 use nalgebra::{Matrix4, Vector4};
