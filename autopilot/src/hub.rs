@@ -313,11 +313,6 @@ impl Hub {
             .map(|s| s.dropped.load(Ordering::Relaxed))
             .sum()
     }
-
-    /// Whether anyone listens.
-    pub fn has_subscribers(&self) -> bool {
-        !self.subscribers.is_empty()
-    }
 }
 
 #[cfg(test)]
