@@ -40,11 +40,6 @@ impl LinkedVehicle {
         }
     }
 
-    /// Tells the run the script ended (nothing answers).
-    pub fn ended(&self, end: missions::MissionEnd) {
-        let _ = self.calls.send(Call::Ended(end));
-    }
-
     fn ask(&mut self, call: Call) -> Result<Reply, VehicleError> {
         if let Some(why) = &self.aborted {
             return Err(VehicleError::Aborted(why.clone()));
