@@ -1,10 +1,14 @@
 //! Missions in a run: a mission thread runs the rhai script against a [`LinkedVehicle`]
-//! whose calls the run loop's [`MissionPort`] answers in vehicle time. The shortcut flags
+//! whose calls the run loop's [`MissionPort`] answers in vehicle time; [`commands`] turns the
+//! calls into the core's commands. The shortcut flags
 //! (`--balance`, `--identify`, `--track`, and the paper's pipeline) are built-in missions.
 
+pub mod commands;
+pub mod models;
 pub mod progress;
 pub mod protocol;
 pub mod shortcuts;
+pub mod state;
 pub mod vehicle;
 
 use std::thread::JoinHandle;

@@ -16,29 +16,22 @@ use std::sync::Arc;
 
 use crossbeam_channel::{Receiver, Sender};
 use hal::Plane;
-use missions::{Excitation, MissionEnd, PathSpec, PlaneState, VehicleState};
+use missions::MissionEnd;
 
-use crate::design::ModelSource;
 use crate::hub::{Hub, RunEvent, Sample};
+use crate::mission::commands::{self, Then, Translated, safe_mode};
+use crate::mission::models::{save_model, use_model};
 use crate::mission::protocol::{Answer, Call, Reply};
+use crate::mission::state::vehicle_state;
 use crate::mode::{Command, Event, FailsafeAction, Mode, Outcome};
-use crate::model::PlanarModel;
-use crate::mpc::reference::Reference;
-use crate::mpc::track_spec::TrackSpec;
-use crate::mpc::waypoints::WaypointPath;
-use crate::runtime::IdentifyOutcome;
-use crate::{Core, P, Telemetry, TickOutput};
+use crate::{Core, Telemetry, TickOutput};
 
 use super::IdentifyConfig;
 use super::identification::{Identifier, Results, WorkerResult};
-use super::models::design_plane;
 
 /// How long a run goes on after a mission that failed or was aborted (SITL, no `--duration`),
 /// s: long enough to see where the robot settles.
 pub const AFTER_FAILURE: f64 = 5.0;
-
-/// When a path starts moving after it was given, s.
-pub use crate::mpc::tracking::TRACK_LEAD;
 
 /// What the loop owes the mission.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,14 +52,6 @@ enum Pending {
     Identifying,
     /// The script has ended.
     Ended,
-}
-
-/// What follows a mission's commands once they are carried out.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Then {
-    Answer,
-    Recording,
-    PathEnd,
 }
 
 /// What the run lends the port at a tick.
@@ -255,27 +240,24 @@ impl MissionPort {
             self.answer(Reply::Aborted(why), t, core);
             return;
         }
-        match call {
-            Call::Arm => self.send(&[Command::Arm], Then::Answer),
-            Call::Disarm => self.send(&[Command::Disarm], Then::Answer),
-            Call::SetMode(mode) => self.send(&[Command::SetMode(mode)], Then::Answer),
-            Call::SetParam(p, v) => {
-                // The declaration's range and the rules between parameters, named.
-                match core.params().clone().set_checked(p, v) {
-                    Ok(()) => self.send(&[Command::SetParam(p, v)], Then::Answer),
-                    Err(e) => self.answer(Reply::Refused(e.to_string()), t, core),
-                }
+        match commands::translate(&call, core, self.last.as_ref(), time_us, &mut self.commands) {
+            Translated::Commands(then) => {
+                self.pending = Pending::Commands(then);
+                return;
             }
+            Translated::Refused(why) => {
+                self.answer(Reply::Refused(why), t, core);
+                return;
+            }
+            Translated::NotACommand => {}
+        }
+        match call {
             Call::Until(at) if t >= at - 1e-9 => self.answer(Reply::Done, t, core),
             Call::Until(at) => self.pending = Pending::Until(at),
             Call::NextTick(deadline) if t >= deadline - 1e-9 => {
                 self.answer(Reply::Ticked(false), t, core)
             }
             Call::NextTick(_) => self.pending = Pending::NextTick,
-            Call::Excite(excitation) => {
-                let commands = excite_commands(&excitation);
-                self.send(&commands, Then::Recording);
-            }
             Call::Identify(experiment) => {
                 env.identifier
                     .start_for_mission(experiment, core.params(), env.identify);
@@ -291,28 +273,15 @@ impl MissionPort {
                 };
                 self.answer(reply, t, core);
             }
-            Call::Follow(path) => match path_commands(&path, core, self.last.as_ref(), time_us) {
-                Ok(commands) => self.send(&commands, Then::PathEnd),
-                Err(why) => self.answer(Reply::Refused(why), t, core),
-            },
             Call::Param(p) => {
                 let value = core.params().get(p);
                 self.answer(Reply::Value(value), t, core);
             }
             Call::SaveModel(path, outcomes) => {
-                let reply =
-                    match crate::saved_model::save_identified(&path, core.params(), &outcomes) {
-                        Ok(planes) => Reply::Saved(format!(
-                            "the model of {} saved to {} (MDL_USE = 1)",
-                            planes
-                                .iter()
-                                .map(|p| p.name())
-                                .collect::<Vec<_>>()
-                                .join(" and "),
-                            path.display()
-                        )),
-                        Err(e) => Reply::Refused(e.to_string()),
-                    };
+                let reply = match save_model(&path, core.params(), &outcomes) {
+                    Ok(saved) => Reply::Saved(saved),
+                    Err(why) => Reply::Refused(why),
+                };
                 self.answer(reply, t, core);
             }
             Call::Log(text) => {
@@ -322,13 +291,14 @@ impl MissionPort {
                 }
                 self.answer(Reply::Done, t, core);
             }
-            Call::Ended(_) => unreachable!("handled above"),
+            Call::Arm
+            | Call::Disarm
+            | Call::SetMode(_)
+            | Call::SetParam(..)
+            | Call::Excite(_)
+            | Call::Follow(_)
+            | Call::Ended(_) => unreachable!("handled above"),
         }
-    }
-
-    fn send(&mut self, commands: &[Command], then: Then) {
-        self.commands.extend_from_slice(commands);
-        self.pending = Pending::Commands(then);
     }
 
     fn ended(&mut self, t: f64, end: MissionEnd, core: &Core, queued: &mut Vec<Command>) {
@@ -598,163 +568,4 @@ fn changes_mode(command: &Command) -> bool {
         command,
         Command::Arm | Command::Disarm | Command::SetMode(_) | Command::FlyPath(_)
     )
-}
-
-/// The safest mode to leave the robot in after a failed mission: LQR with a model, else
-/// BALANCE (`None`: disarmed or fallen, or already there).
-fn safe_mode(core: &Core) -> Option<Mode> {
-    if !core.armed() || core.mode() == Mode::Fallen {
-        return None;
-    }
-    // The core's own rule: LQR with any plane's accepted (stabilising) model.
-    let accepted = Plane::BOTH
-        .iter()
-        .any(|p| core.lqr(*p).is_some_and(|d| d.stabilises()));
-    let target = if accepted { Mode::Lqr } else { Mode::Balance };
-    (core.mode() != target && !(core.mode() == Mode::Lqr && target == Mode::Balance))
-        .then_some(target)
-}
-
-/// The vehicle as the mission sees it at `t`: the last tick's state.
-fn vehicle_state(t: f64, core: &Core, last: Option<&Telemetry>) -> VehicleState {
-    let plane = |i: usize| match last {
-        Some(tm) => PlaneState {
-            tilt: tm.states[i][1].to_degrees(),
-            rate: tm.states[i][3].to_degrees(),
-            position: tm.states[i][0],
-            velocity: tm.states[i][2],
-            reference: tm.reference[i],
-        },
-        None => PlaneState::default(),
-    };
-    VehicleState {
-        time: t,
-        mode: core.mode().name().to_string(),
-        armed: core.armed(),
-        planes: [plane(0), plane(1)],
-    }
-}
-
-/// IDENTIFY's parameters and the switch, in one tick.
-fn excite_commands(excitation: &Excitation) -> Vec<Command> {
-    let code = crate::params::id_planes_code(excitation.planes);
-    let mut commands = vec![Command::SetParam(P::ID_PLANES, code)];
-    if let Some(alpha) = excitation.alpha {
-        commands.push(Command::SetParam(P::ID_ALPHA, alpha));
-    }
-    if let Some(periods) = excitation.periods {
-        commands.push(Command::SetParam(P::ID_PERIODS, periods.round()));
-    }
-    if let Some(lead) = excitation.lead {
-        commands.push(Command::SetParam(P::ID_LEAD_S, lead));
-    }
-    commands.push(Command::SetMode(Mode::Identify));
-    commands
-}
-
-/// Installs the models of an identification whose every plane was accepted.
-fn use_model(core: &mut Core, outcomes: &[IdentifyOutcome]) -> Result<(), String> {
-    if outcomes.is_empty() {
-        return Err("the identification has no plane".to_string());
-    }
-    for outcome in outcomes {
-        match &outcome.result {
-            Ok(id) if id.accepted => {}
-            Ok(id) => {
-                return Err(format!(
-                    "the model of {} was not accepted: {}",
-                    outcome.plane, id.reason
-                ));
-            }
-            Err(e) => return Err(format!("no model of {}: {e}", outcome.plane)),
-        }
-    }
-    for outcome in outcomes {
-        let (Ok(id), Ok(plane)) = (&outcome.result, outcome.plane.parse::<Plane>()) else {
-            continue;
-        };
-        design_plane(
-            core,
-            plane,
-            &PlanarModel::new(id.p),
-            ModelSource::Identified,
-        )
-        .map_err(|e| {
-            format!(
-                "the LQR design on the model of {} failed: {e}",
-                outcome.plane
-            )
-        })?;
-        tracing::info!(plane = %outcome.plane, p = ?id.p, "model installed by the mission");
-    }
-    Ok(())
-}
-
-/// The commands that make TRACK follow `path` from where the vehicle is: entering TRACK
-/// or from where TRACK holds now; the path starts [`TRACK_LEAD`] after `time_us`.
-fn path_commands(
-    path: &PathSpec,
-    core: &Core,
-    last: Option<&Telemetry>,
-    time_us: u64,
-) -> Result<Vec<Command>, String> {
-    let now = time_us as f64 * 1e-6;
-    let in_track = core.mode() == Mode::Track;
-    let (from, start) = match (in_track, last) {
-        (true, Some(tm)) => {
-            let origin = core.track_origin();
-            (
-                [tm.reference[0] - origin[0], tm.reference[1] - origin[1]],
-                now + TRACK_LEAD,
-            )
-        }
-        _ => ([0.0; 2], now + TRACK_LEAD),
-    };
-    let reference = match path {
-        PathSpec::SmoothStep {
-            axis,
-            distance,
-            duration,
-        } => Reference::SmoothStep {
-            axis: axis.parse::<Plane>().map_err(|e| e.to_string())?,
-            from,
-            distance: *distance,
-            start,
-            duration: *duration,
-        },
-        PathSpec::Circle { radius, period } => Reference::Circle {
-            from,
-            radius: *radius,
-            period: *period,
-            start,
-        },
-        PathSpec::FigureEight { size, period } => Reference::FigureEight {
-            from,
-            size: *size,
-            period: *period,
-            start,
-        },
-        PathSpec::Track(spec) => spec.parse::<TrackSpec>()?.reference_from(from, start),
-        PathSpec::Waypoints {
-            points,
-            speed,
-            dwell,
-        } => {
-            // In the local frame, from where the ball is: the core moves it into TRACK's.
-            let speed = speed.unwrap_or_else(|| core.params().get(P::MIS_SPEED));
-            let here = last.map_or([0.0; 2], |tm| [tm.states[0][0], tm.states[1][0]]);
-            let path =
-                WaypointPath::new(here, points, speed, *dwell, now).map_err(|e| e.to_string())?;
-            return Ok(vec![Command::FlyPath(path)]);
-        }
-    };
-    if let Some(problem) = reference.problem() {
-        return Err(problem.to_string());
-    }
-    let mut commands = Vec::with_capacity(2);
-    if !in_track {
-        commands.push(Command::SetMode(Mode::Track));
-    }
-    commands.push(Command::SetReference(reference));
-    Ok(commands)
 }
