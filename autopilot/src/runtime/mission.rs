@@ -23,11 +23,12 @@ use crate::mission::commands::{self, Then, Translated, safe_mode};
 use crate::mission::models::{save_model, use_model};
 use crate::mission::protocol::{Answer, Call, Reply};
 use crate::mission::state::vehicle_state;
-use crate::mode::{Command, Event, FailsafeAction, Mode, Outcome};
+use crate::mode::{Command, Event, Mode, Outcome};
 use crate::{Core, Telemetry, TickOutput};
 
 use super::IdentifyConfig;
 use super::identification::{Identifier, Results, WorkerResult};
+use super::takeover::{failsafe_takes_over, takeover};
 
 /// How long a run goes on after a mission that failed or was aborted (SITL, no `--duration`),
 /// s: long enough to see where the robot settles.
@@ -333,7 +334,13 @@ impl MissionPort {
             return;
         }
         if self.aborted.is_none()
-            && let Some(why) = self.takeover(out, outcomes, others)
+            && let Some(why) = takeover(
+                out,
+                &self.commands,
+                outcomes,
+                others,
+                self.awaits_recording(),
+            )
         {
             tracing::warn!(t, "mission aborted: {why}");
             if let Some(hub) = env.hub {
@@ -443,81 +450,12 @@ impl MissionPort {
         self.answer(reply, t, core);
     }
 
-    /// Whether someone else took over in this tick, and how: a ground station's mode change,
-    /// arm, disarm, path or termination that was carried out, a failsafe, or a mode change the
-    /// mission did not ask for (IDENTIFY's own return to BALANCE excepted).
-    fn takeover(
-        &self,
-        out: &TickOutput,
-        outcomes: &[Outcome],
-        others: &[(Command, Outcome)],
-    ) -> Option<String> {
-        for (command, outcome) in others {
-            let takes_over = matches!(
-                command,
-                Command::Arm
-                    | Command::Disarm
-                    | Command::SetMode(_)
-                    | Command::FlyPath(_)
-                    | Command::SetReference(_)
-                    | Command::SetPositionRef(..)
-                    | Command::Terminate
-            );
-            if takes_over && *outcome == Outcome::Accepted {
-                let what = match command {
-                    Command::SetMode(mode) => format!("set the mode to {}", mode.name()),
-                    other => other.name().to_string(),
-                };
-                return Some(format!("a ground station took over ({what})"));
-            }
-        }
-        let mine = self
-            .commands
-            .iter()
-            .zip(outcomes)
-            .any(|(c, o)| *o == Outcome::Accepted && changes_mode(c));
-        let awaiting_recording = self.awaits_recording();
-        for event in out.events.iter() {
-            match event {
-                // A failsafe that only reports (or zeroes one command) leaves the mode alone.
-                Event::Failsafe(kind, action)
-                    if !matches!(action, FailsafeAction::Report | FailsafeAction::ZeroCommand) =>
-                {
-                    return Some(format!("failsafe {kind:?} ({action:?})"));
-                }
-                Event::ModeChanged { from, to } => {
-                    // IDENTIFY's own return to BALANCE at the end of its recording.
-                    let identify_done = *from == Mode::Identify
-                        && *to == Mode::Balance
-                        && (awaiting_recording
-                            || out.events.iter().any(|e| *e == Event::IdentifyDone));
-                    if !mine && !identify_done {
-                        return Some(format!(
-                            "the mode changed from {} to {}",
-                            from.name(),
-                            to.name()
-                        ));
-                    }
-                }
-                _ => {}
-            }
-        }
-        None
-    }
-
     /// Frames stopped coming: a failsafe that fired then aborts the mission too.
     pub fn frames_lost(&mut self, t: f64, events: &crate::mode::Events, core: &Core) {
         if self.aborted.is_some() || self.pending == Pending::Ended {
             return;
         }
-        let Some(why) = events.iter().find_map(|e| match e {
-            Event::Failsafe(kind, action)
-                if !matches!(action, FailsafeAction::Report | FailsafeAction::ZeroCommand) =>
-            {
-                Some(format!("failsafe {kind:?} ({action:?})"))
-            }
-            _ => None,
-        }) else {
+        let Some(why) = events.iter().find_map(failsafe_takes_over) else {
             return;
         };
         tracing::warn!(t, "mission aborted: {why}");
@@ -561,11 +499,4 @@ impl MissionPort {
         let time_us = self.last.map_or(0, |telemetry| telemetry.time_us);
         self.publish_steps(hub, time_us);
     }
-}
-
-fn changes_mode(command: &Command) -> bool {
-    matches!(
-        command,
-        Command::Arm | Command::Disarm | Command::SetMode(_) | Command::FlyPath(_)
-    )
 }

@@ -9,6 +9,7 @@ mod models;
 mod pacing;
 mod schedule;
 mod statistics;
+mod takeover;
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
