@@ -4,21 +4,23 @@
 //! worker, and the run's statistics. Each concern is a module of its own; [`run`] composes them.
 
 mod identification;
+mod inbox;
 pub mod mission;
 mod models;
 mod pacing;
+mod publish;
 mod schedule;
+mod silence;
 mod statistics;
 mod takeover;
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use crossbeam_channel::Sender;
 use hal::{Board, BoardError, SensorFrame};
 
-use crate::hub::{BoardLink, Hub, REQUESTS_PER_TICK, RunEvent, Sample, TickSample};
-use crate::mode::{Command, Event, Events, Mode, Outcome};
+use crate::hub::{Hub, RunEvent, Sample};
+use crate::mode::{Command, Event, Mode};
 use crate::stats::{Magnitude, TickTimes};
 use crate::{Core, TickOutput};
 
@@ -27,6 +29,10 @@ pub use models::{ModelsError, design_plane, install_known_models, install_model,
 pub use pacing::{Pacer, Speed};
 pub use schedule::{Schedule, Scheduled};
 pub use statistics::{FailsafeRecord, MpcCounts, RunStats};
+
+use inbox::{Inbox, refuse_requests};
+use publish::{board_link, publish_events, publish_tick};
+use silence::SilenceWatch;
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -114,184 +120,6 @@ pub struct RunSummary {
     pub mpc_counts: MpcCounts,
     /// Durations of the ticks that ran an MPC solve.
     pub mpc_ticks: TickTimes,
-}
-
-/// The commands of one tick and where their outcomes go (reused from tick to tick).
-struct Inbox {
-    commands: Vec<Command>,
-    replies: Vec<Option<Sender<Outcome>>>,
-    outcomes: Vec<Outcome>,
-    /// Commands the run itself queued for the next tick (the mode after an identification).
-    queued: Vec<Command>,
-    /// Where the mission's commands are in `commands`, and where the hub's clients' start.
-    mission: std::ops::Range<usize>,
-    /// The hub's clients' commands and outcomes of this tick (for the mission's takeover check).
-    others: Vec<(Command, Outcome)>,
-}
-
-impl Inbox {
-    fn new() -> Self {
-        let n = 2 * REQUESTS_PER_TICK;
-        Self {
-            commands: Vec::with_capacity(n),
-            replies: Vec::with_capacity(n),
-            outcomes: Vec::with_capacity(n),
-            queued: Vec::with_capacity(8),
-            mission: 0..0,
-            others: Vec::with_capacity(n),
-        }
-    }
-
-    /// Gathers what is due: the run's own commands, the schedule's, the mission's, then the
-    /// hub's clients'.
-    fn gather(&mut self, t: f64, schedule: &mut Schedule, mission: &[Command], hub: Option<&Hub>) {
-        self.commands.clear();
-        self.replies.clear();
-        self.commands.append(&mut self.queued);
-        schedule.due(t, &mut self.commands);
-        let from = self.commands.len();
-        self.commands.extend_from_slice(mission);
-        self.mission = from..self.commands.len();
-        self.replies.resize(self.commands.len(), None);
-        if let Some(hub) = hub {
-            let now = Instant::now();
-            for _ in 0..REQUESTS_PER_TICK {
-                let Some(request) = hub.next_request() else {
-                    break;
-                };
-                if now > request.expires {
-                    request.refuse("came too late (the control loop was busy): nothing was done");
-                    continue;
-                }
-                self.commands.push(request.command);
-                self.replies.push(request.reply);
-            }
-        }
-        self.outcomes.clear();
-        self.outcomes
-            .resize(self.commands.len(), Outcome::NotNow("not carried out"));
-    }
-
-    /// The hub's clients' commands of this tick with their outcomes.
-    fn collect_others(&mut self) {
-        self.others.clear();
-        let from = self.mission.end;
-        self.others.extend(
-            self.commands[from..]
-                .iter()
-                .copied()
-                .zip(self.outcomes[from..].iter().copied()),
-        );
-    }
-
-    /// Answers every client that asked (never blocks: a reply channel has room for one).
-    fn answer(&mut self) {
-        for (reply, outcome) in self.replies.iter_mut().zip(&self.outcomes) {
-            if let Some(tx) = reply.take() {
-                let _ = tx.try_send(*outcome);
-            }
-        }
-    }
-}
-
-/// Offers a tick to the hub's clients: its events, then its sample.
-fn publish_tick(
-    hub: Option<&Hub>,
-    frame: &SensorFrame,
-    out: &TickOutput,
-    tick_us: f64,
-    tick_period: f64,
-    board: BoardLink,
-    core: &Core,
-) {
-    let Some(hub) = hub else {
-        return;
-    };
-    publish_events(Some(hub), out.telemetry.time_us, &out.events);
-    // The solves of this tick (a plane's last solve stays until its next one).
-    let mpc = [hal::Plane::X, hal::Plane::Y].map(|plane| {
-        core.last_mpc(plane)
-            .filter(|m| m.time_us == out.telemetry.time_us)
-    });
-    hub.publish(&Sample::Tick(TickSample {
-        telemetry: out.telemetry,
-        sensors: frame.status,
-        tick_us: tick_us as f32,
-        budget_us: (tick_period * 1e6) as f32,
-        board,
-        frame: *frame,
-        motor: out.motor,
-        mpc,
-    }));
-}
-
-fn publish_events(hub: Option<&Hub>, t_us: u64, events: &Events) {
-    if let Some(hub) = hub {
-        for event in events.iter() {
-            hub.publish(&Sample::Event(RunEvent::Core {
-                t_us,
-                event: *event,
-            }));
-        }
-    }
-}
-
-/// Answers every waiting request with a refusal.
-fn refuse_requests(hub: Option<&Hub>, why: &'static str) {
-    let Some(hub) = hub else {
-        return;
-    };
-    while let Some(request) = hub.next_request() {
-        request.refuse(why);
-    }
-}
-
-fn board_link(board: &dyn Board, timeouts: u64) -> BoardLink {
-    let stats = board.link_stats().unwrap_or_default();
-    BoardLink {
-        frames: stats.frames,
-        bad_frames: stats.bad_frames(),
-        timeouts,
-    }
-}
-
-/// Tells the user, once a second, that the board is silent.
-struct SilenceWatch {
-    last_frame_at: Instant,
-    last_warned: Option<Instant>,
-}
-
-impl SilenceWatch {
-    fn new() -> Self {
-        Self {
-            last_frame_at: Instant::now(),
-            last_warned: None,
-        }
-    }
-
-    fn frame(&mut self) {
-        self.last_frame_at = Instant::now();
-        self.last_warned = None;
-    }
-
-    fn silent(&mut self, any_frame_yet: bool) {
-        if self
-            .last_warned
-            .is_none_or(|at| at.elapsed() >= Duration::from_secs(1))
-        {
-            let silent_s = self.last_frame_at.elapsed().as_secs_f64();
-            if any_frame_yet {
-                tracing::warn!(silent_s, "the board has stopped sending frames");
-            } else {
-                tracing::warn!(silent_s, "no sensor frame from the board yet");
-            }
-            self.last_warned = Some(Instant::now());
-        }
-    }
-
-    fn for_longer_than(&self, limit: Duration) -> bool {
-        self.last_frame_at.elapsed() >= limit
-    }
 }
 
 fn interrupted(config: &RunConfig) -> bool {
