@@ -55,12 +55,12 @@ enum Pending {
     Ended,
 }
 
-/// What the run lends the port at a tick.
+/// What the run shares with the port: built once, at the start of the run.
 pub struct Env<'a> {
     /// The identification's recording and worker.
-    pub identifier: &'a mut Identifier,
+    pub identifier: Identifier,
     /// The run's identifications, for its report.
-    pub results: &'a mut Results,
+    pub results: Results,
     /// The hub, for the mission's log lines and identification events.
     pub hub: Option<&'a Hub>,
     /// How identifications run.
