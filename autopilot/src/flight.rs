@@ -142,7 +142,7 @@ pub fn fly(
     let log = recorder.and_then(|r| r.finish().ok());
     let mut summary = summary?;
     // What failed after the last tick (the log's last chunk, a link's goodbye).
-    let end = summary.sim_seconds;
+    let end = summary.vehicle_seconds;
     summary
         .thread_failures
         .extend(hub.watch().take().into_iter().map(|f| (end, f)));

@@ -46,7 +46,11 @@ fn a_board_whose_clock_goes_back_mid_run_keeps_balancing_and_the_report_says_so(
         summary.failsafes
     );
     assert!(!plant.fallen() && !summary.fallen);
-    assert!(summary.sim_seconds >= 7.99, "ran {} s", summary.sim_seconds);
+    assert!(
+        summary.vehicle_seconds >= 7.99,
+        "ran {} s",
+        summary.vehicle_seconds
+    );
     assert!(
         emulator.settled_max_tilt_deg < 1.0,
         "{}",
@@ -99,7 +103,11 @@ fn a_clock_that_jumps_forward_never_fires_the_schedule_at_once() {
     assert_eq!(kinds, [(FailsafeKind::ClockJump, FailsafeAction::Hold)]);
     let at = balance_at.expect("BALANCE entered");
     assert!((5.99..6.02).contains(&at), "entered at {at} s");
-    assert!(summary.sim_seconds >= 9.99, "ran {} s", summary.sim_seconds);
+    assert!(
+        summary.vehicle_seconds >= 9.99,
+        "ran {} s",
+        summary.vehicle_seconds
+    );
     assert!(!summary.fallen);
     assert_eq!(core.board_faults().clock_jump, 1);
 }

@@ -17,7 +17,11 @@ fn state_feedback_from_the_plants_linearization_balances_30_s_in_process() {
     let mut board = SimBoard::new(plant);
     let summary = run_in_process(&mut board, &mut core, &hold_in(Mode::Lqr, 30.0));
     assert!(!summary.fallen);
-    assert!(summary.sim_seconds >= 29.9, "ran {} s", summary.sim_seconds);
+    assert!(
+        summary.vehicle_seconds >= 29.9,
+        "ran {} s",
+        summary.vehicle_seconds
+    );
     assert!(
         summary.tilt_deg.max_abs() < 1.0,
         "max tilt {}",
@@ -31,7 +35,11 @@ fn state_feedback_balances_30_s_through_the_emulated_microcontroller() {
     let mut core = lqr_core(truth_model(&plant));
     let (summary, emulator, plant) = run_over_pty(plant, &mut core, &hold_in(Mode::Lqr, 30.0));
     assert!(!plant.fallen() && !summary.fallen);
-    assert!(summary.sim_seconds >= 29.9, "ran {} s", summary.sim_seconds);
+    assert!(
+        summary.vehicle_seconds >= 29.9,
+        "ran {} s",
+        summary.vehicle_seconds
+    );
     assert!(
         emulator.settled_max_tilt_deg < 1.0,
         "max tilt {}",
@@ -47,7 +55,7 @@ fn balance_holds_120_s_in_process() {
     let mut board = SimBoard::new(plant);
     let summary = run_in_process(&mut board, &mut core, &hold_in(Mode::Balance, 120.0));
     assert!(!summary.fallen);
-    assert!(summary.sim_seconds >= 119.9);
+    assert!(summary.vehicle_seconds >= 119.9);
     assert_eq!(summary.final_mode, Mode::Balance);
     assert!(
         summary.tilt_deg.max_abs() < 1.0,
@@ -62,7 +70,7 @@ fn balance_holds_120_s_through_the_emulated_microcontroller() {
     let mut core = tests::core();
     let (summary, emulator, plant) = run_over_pty(plant, &mut core, &hold_in(Mode::Balance, 120.0));
     assert!(!plant.fallen());
-    assert!(summary.sim_seconds >= 119.9);
+    assert!(summary.vehicle_seconds >= 119.9);
     assert!(
         emulator.settled_max_tilt_deg < 1.0,
         "max tilt {}",

@@ -123,7 +123,7 @@ fn corrupted_frames_into_a_running_sitls_ground_station_port_change_nothing_and_
     assert!(sent.frames > 1_000, "{sent:?}");
     // The control loop did not notice: the same motor commands, bit for bit.
     assert_eq!(fuzzed.motor_command_hash, clean.motor_command_hash);
-    assert!(!fuzzed.fallen && fuzzed.sim_seconds >= seconds() - 0.01);
+    assert!(!fuzzed.fallen && fuzzed.vehicle_seconds >= seconds() - 0.01);
     // Within the 5 ms period (the tick's own time, not the blaster's: both share two cores).
     assert!(fuzzed.tick.quantile(0.99) < 5000.0);
     // Every corrupted frame was counted. Random bytes can make a frame with a valid CRC and a

@@ -86,7 +86,7 @@ fn ground_station_takes_over(command: Command) -> Takeover {
         at,
         report,
         final_mode: summary.final_mode,
-        sim_seconds: summary.sim_seconds,
+        sim_seconds: summary.vehicle_seconds,
     }
 }
 

@@ -164,7 +164,7 @@ impl PlantOutcome {
         out.final_mode = Some(report.final_mode.clone());
         out.max_abs_tilt_deg = Some(report.balance.max_abs_tilt_deg);
         out.motor_command_hash = Some(report.motor_command_hash.clone());
-        out.sim_seconds = report.sim_seconds;
+        out.sim_seconds = report.vehicle_seconds;
         out.mission_end = report
             .mission_run
             .as_ref()

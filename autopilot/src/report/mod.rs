@@ -168,8 +168,10 @@ pub struct Report {
     pub mission: String,
     /// The plant file.
     pub plant: String,
-    /// Vehicle time, s.
-    pub sim_seconds: f64,
+    /// Vehicle time, s (simulated in SITL, the board's on the robot); the JSON key stays
+    /// `sim_seconds`, which the report's readers use.
+    #[serde(rename = "sim_seconds")]
+    pub vehicle_seconds: f64,
     /// Wall time, s.
     pub wall_seconds: f64,
     /// sim / wall.
@@ -252,10 +254,10 @@ impl Report {
             seed,
             mission: mission.to_string(),
             plant: plant.to_string(),
-            sim_seconds: summary.sim_seconds,
+            vehicle_seconds: summary.vehicle_seconds,
             interrupted: summary.interrupted,
             wall_seconds: summary.wall_seconds,
-            realtime_factor: summary.sim_seconds / summary.wall_seconds.max(1e-9),
+            realtime_factor: summary.vehicle_seconds / summary.wall_seconds.max(1e-9),
             fallen: summary.fallen,
             final_mode: summary.final_mode.name().to_string(),
             motor_command_hash: summary.motor_command_hash.clone(),
@@ -331,7 +333,7 @@ impl Report {
         out.push_str(&format!(
             "ballbot {}: {:.1} s simulated in {:.2} s ({:.0}x real time), seed {}{}\n",
             self.mission,
-            self.sim_seconds,
+            self.vehicle_seconds,
             self.wall_seconds,
             self.realtime_factor,
             self.seed,

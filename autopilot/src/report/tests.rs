@@ -51,7 +51,7 @@ fn summary() -> RunSummary {
     let mut tilt = Magnitude::default();
     tilt.add(0.1);
     RunSummary {
-        sim_seconds: 5.0,
+        vehicle_seconds: 5.0,
         wall_seconds: 0.5,
         fallen: false,
         final_mode: Mode::Track,

@@ -76,8 +76,8 @@ pub struct IdentifyConfig {
 /// What a run did.
 #[derive(Debug, Clone)]
 pub struct RunSummary {
-    /// Vehicle time run, s.
-    pub sim_seconds: f64,
+    /// Vehicle time run, s (simulated in SITL, the board's on the robot).
+    pub vehicle_seconds: f64,
     /// Wall time, s.
     pub wall_seconds: f64,
     /// Whether the plant fell (SITL) or the core went FALLEN.

@@ -340,7 +340,7 @@ impl<'a> Run<'a> {
         let results = self.env.results;
         let stats = self.stats;
         RunSummary {
-            sim_seconds: self.vehicle_seconds,
+            vehicle_seconds: self.vehicle_seconds,
             wall_seconds: self.pacer.elapsed().as_secs_f64(),
             fallen,
             final_mode: self.final_mode,
