@@ -28,6 +28,7 @@ use crate::{Core, Telemetry, TickOutput};
 
 use super::IdentifyConfig;
 use super::identification::{Identifier, Results, WorkerResult};
+use super::journal::JournalFeed;
 use super::takeover::{failsafe_takes_over, takeover};
 
 /// How long a run goes on after a mission that failed or was aborted (SITL, no `--duration`),
@@ -85,10 +86,7 @@ pub struct MissionPort {
     /// The run ends with the mission (SITL); on the robot it goes on balancing.
     ends_run: bool,
     /// The mission's journal, whose new steps go to the hub (the log's `/mission`).
-    journal: Option<missions::Journal>,
-    /// Steps of the journal published so far; whether the end is published.
-    published: usize,
-    end_published: bool,
+    feed: JournalFeed,
 }
 
 impl MissionPort {
@@ -106,41 +104,14 @@ impl MissionPort {
             commands: Vec::with_capacity(8),
             last: None,
             ends_run: lockstep,
-            journal: None,
-            published: 0,
-            end_published: false,
+            feed: JournalFeed::default(),
         }
     }
 
     /// Publishes the steps `journal` records, and the mission's end, to the hub.
     pub fn with_journal(mut self, journal: missions::Journal) -> Self {
-        self.journal = Some(journal);
+        self.feed = JournalFeed::new(journal);
         self
-    }
-
-    /// The journal's steps since the last call, and the end once it came, to the hub. A step is
-    /// journaled before the mission's next call, so in lockstep a step shows at the tick where
-    /// the mission went on: the same tick for the same seed.
-    fn publish_steps(&mut self, hub: Option<&Hub>, time_us: u64) {
-        let (Some(hub), Some(journal)) = (hub, &self.journal) else {
-            return;
-        };
-        if journal.len() > self.published {
-            for step in journal.steps_from(self.published) {
-                self.published += 1;
-                hub.publish(&Sample::Event(RunEvent::MissionStep {
-                    t_us: time_us,
-                    step: Arc::new(step),
-                }));
-            }
-        }
-        if let Some((_, end)) = self.end.as_ref().filter(|_| !self.end_published) {
-            self.end_published = true;
-            hub.publish(&Sample::Event(RunEvent::MissionEnded {
-                t_us: time_us,
-                end: end.to_string().into(),
-            }));
-        }
     }
 
     /// How the mission ended and when, once it has.
@@ -212,7 +183,7 @@ impl MissionPort {
             };
             self.take(call, t, time_us, core, env, queued);
         }
-        self.publish_steps(env.hub, time_us);
+        self.feed.publish(env.hub, self.end.as_ref(), time_us);
         &self.commands
     }
 
@@ -497,6 +468,6 @@ impl MissionPort {
             }
         }
         let time_us = self.last.map_or(0, |telemetry| telemetry.time_us);
-        self.publish_steps(hub, time_us);
+        self.feed.publish(hub, self.end.as_ref(), time_us);
     }
 }

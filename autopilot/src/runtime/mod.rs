@@ -6,6 +6,7 @@
 
 mod identification;
 mod inbox;
+mod journal;
 pub mod mission;
 mod models;
 mod pacing;
