@@ -16,29 +16,24 @@ use std::sync::Arc;
 
 use crossbeam_channel::{Receiver, Sender};
 use hal::Plane;
-use missions::{Excitation, MissionEnd, PathSpec, PlaneState, VehicleState};
+use missions::MissionEnd;
 
-use crate::design::ModelSource;
 use crate::hub::{Hub, RunEvent, Sample};
+use crate::mission::commands::{self, Then, Translated, safe_mode};
+use crate::mission::models::{save_model, use_model};
 use crate::mission::protocol::{Answer, Call, Reply};
-use crate::mode::{Command, Event, FailsafeAction, Mode, Outcome};
-use crate::model::PlanarModel;
-use crate::mpc::reference::Reference;
-use crate::mpc::track_spec::TrackSpec;
-use crate::mpc::waypoints::WaypointPath;
-use crate::runtime::IdentifyOutcome;
-use crate::{Core, P, Telemetry, TickOutput};
+use crate::mission::state::vehicle_state;
+use crate::mode::{Command, Event, Mode, Outcome};
+use crate::{Core, Telemetry, TickOutput};
 
 use super::IdentifyConfig;
 use super::identification::{Identifier, Results, WorkerResult};
-use super::models::design_plane;
+use super::journal::JournalFeed;
+use super::takeover::{failsafe_takes_over, takeover};
 
 /// How long a run goes on after a mission that failed or was aborted (SITL, no `--duration`),
 /// s: long enough to see where the robot settles.
 pub const AFTER_FAILURE: f64 = 5.0;
-
-/// When a path starts moving after it was given, s.
-pub use crate::mpc::tracking::TRACK_LEAD;
 
 /// What the loop owes the mission.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,20 +56,12 @@ enum Pending {
     Ended,
 }
 
-/// What follows a mission's commands once they are carried out.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Then {
-    Answer,
-    Recording,
-    PathEnd,
-}
-
-/// What the run lends the port at a tick.
+/// What the run shares with the port: built once, at the start of the run.
 pub struct Env<'a> {
     /// The identification's recording and worker.
-    pub identifier: &'a mut Identifier,
+    pub identifier: Identifier,
     /// The run's identifications, for its report.
-    pub results: &'a mut Results,
+    pub results: Results,
     /// The hub, for the mission's log lines and identification events.
     pub hub: Option<&'a Hub>,
     /// How identifications run.
@@ -99,10 +86,7 @@ pub struct MissionPort {
     /// The run ends with the mission (SITL); on the robot it goes on balancing.
     ends_run: bool,
     /// The mission's journal, whose new steps go to the hub (the log's `/mission`).
-    journal: Option<missions::Journal>,
-    /// Steps of the journal published so far; whether the end is published.
-    published: usize,
-    end_published: bool,
+    feed: JournalFeed,
 }
 
 impl MissionPort {
@@ -120,41 +104,14 @@ impl MissionPort {
             commands: Vec::with_capacity(8),
             last: None,
             ends_run: lockstep,
-            journal: None,
-            published: 0,
-            end_published: false,
+            feed: JournalFeed::default(),
         }
     }
 
     /// Publishes the steps `journal` records, and the mission's end, to the hub.
     pub fn with_journal(mut self, journal: missions::Journal) -> Self {
-        self.journal = Some(journal);
+        self.feed = JournalFeed::new(journal);
         self
-    }
-
-    /// The journal's steps since the last call, and the end once it came, to the hub. A step is
-    /// journaled before the mission's next call, so in lockstep a step shows at the tick where
-    /// the mission went on: the same tick for the same seed.
-    fn publish_steps(&mut self, hub: Option<&Hub>, time_us: u64) {
-        let (Some(hub), Some(journal)) = (hub, &self.journal) else {
-            return;
-        };
-        if journal.len() > self.published {
-            for step in journal.steps_from(self.published) {
-                self.published += 1;
-                hub.publish(&Sample::Event(RunEvent::MissionStep {
-                    t_us: time_us,
-                    step: Arc::new(step),
-                }));
-            }
-        }
-        if let Some((_, end)) = self.end.as_ref().filter(|_| !self.end_published) {
-            self.end_published = true;
-            hub.publish(&Sample::Event(RunEvent::MissionEnded {
-                t_us: time_us,
-                end: end.to_string().into(),
-            }));
-        }
     }
 
     /// How the mission ended and when, once it has.
@@ -226,7 +183,7 @@ impl MissionPort {
             };
             self.take(call, t, time_us, core, env, queued);
         }
-        self.publish_steps(env.hub, time_us);
+        self.feed.publish(env.hub, self.end.as_ref(), time_us);
         &self.commands
     }
 
@@ -255,27 +212,24 @@ impl MissionPort {
             self.answer(Reply::Aborted(why), t, core);
             return;
         }
-        match call {
-            Call::Arm => self.send(&[Command::Arm], Then::Answer),
-            Call::Disarm => self.send(&[Command::Disarm], Then::Answer),
-            Call::SetMode(mode) => self.send(&[Command::SetMode(mode)], Then::Answer),
-            Call::SetParam(p, v) => {
-                // The declaration's range and the rules between parameters, named.
-                match core.params().clone().set_checked(p, v) {
-                    Ok(()) => self.send(&[Command::SetParam(p, v)], Then::Answer),
-                    Err(e) => self.answer(Reply::Refused(e.to_string()), t, core),
-                }
+        match commands::translate(&call, core, self.last.as_ref(), time_us, &mut self.commands) {
+            Translated::Commands(then) => {
+                self.pending = Pending::Commands(then);
+                return;
             }
+            Translated::Refused(why) => {
+                self.answer(Reply::Refused(why), t, core);
+                return;
+            }
+            Translated::NotACommand => {}
+        }
+        match call {
             Call::Until(at) if t >= at - 1e-9 => self.answer(Reply::Done, t, core),
             Call::Until(at) => self.pending = Pending::Until(at),
             Call::NextTick(deadline) if t >= deadline - 1e-9 => {
                 self.answer(Reply::Ticked(false), t, core)
             }
             Call::NextTick(_) => self.pending = Pending::NextTick,
-            Call::Excite(excitation) => {
-                let commands = excite_commands(&excitation);
-                self.send(&commands, Then::Recording);
-            }
             Call::Identify(experiment) => {
                 env.identifier
                     .start_for_mission(experiment, core.params(), env.identify);
@@ -291,28 +245,15 @@ impl MissionPort {
                 };
                 self.answer(reply, t, core);
             }
-            Call::Follow(path) => match path_commands(&path, core, self.last.as_ref(), time_us) {
-                Ok(commands) => self.send(&commands, Then::PathEnd),
-                Err(why) => self.answer(Reply::Refused(why), t, core),
-            },
             Call::Param(p) => {
                 let value = core.params().get(p);
                 self.answer(Reply::Value(value), t, core);
             }
             Call::SaveModel(path, outcomes) => {
-                let reply =
-                    match crate::saved_model::save_identified(&path, core.params(), &outcomes) {
-                        Ok(planes) => Reply::Saved(format!(
-                            "the model of {} saved to {} (MDL_USE = 1)",
-                            planes
-                                .iter()
-                                .map(|p| p.name())
-                                .collect::<Vec<_>>()
-                                .join(" and "),
-                            path.display()
-                        )),
-                        Err(e) => Reply::Refused(e.to_string()),
-                    };
+                let reply = match save_model(&path, core.params(), &outcomes) {
+                    Ok(saved) => Reply::Saved(saved),
+                    Err(why) => Reply::Refused(why),
+                };
                 self.answer(reply, t, core);
             }
             Call::Log(text) => {
@@ -322,13 +263,14 @@ impl MissionPort {
                 }
                 self.answer(Reply::Done, t, core);
             }
-            Call::Ended(_) => unreachable!("handled above"),
+            Call::Arm
+            | Call::Disarm
+            | Call::SetMode(_)
+            | Call::SetParam(..)
+            | Call::Excite(_)
+            | Call::Follow(_)
+            | Call::Ended(_) => unreachable!("handled above"),
         }
-    }
-
-    fn send(&mut self, commands: &[Command], then: Then) {
-        self.commands.extend_from_slice(commands);
-        self.pending = Pending::Commands(then);
     }
 
     fn ended(&mut self, t: f64, end: MissionEnd, core: &Core, queued: &mut Vec<Command>) {
@@ -363,7 +305,13 @@ impl MissionPort {
             return;
         }
         if self.aborted.is_none()
-            && let Some(why) = self.takeover(out, outcomes, others)
+            && let Some(why) = takeover(
+                out,
+                &self.commands,
+                outcomes,
+                others,
+                self.awaits_recording(),
+            )
         {
             tracing::warn!(t, "mission aborted: {why}");
             if let Some(hub) = env.hub {
@@ -473,81 +421,12 @@ impl MissionPort {
         self.answer(reply, t, core);
     }
 
-    /// Whether someone else took over in this tick, and how: a ground station's mode change,
-    /// arm, disarm, path or termination that was carried out, a failsafe, or a mode change the
-    /// mission did not ask for (IDENTIFY's own return to BALANCE excepted).
-    fn takeover(
-        &self,
-        out: &TickOutput,
-        outcomes: &[Outcome],
-        others: &[(Command, Outcome)],
-    ) -> Option<String> {
-        for (command, outcome) in others {
-            let takes_over = matches!(
-                command,
-                Command::Arm
-                    | Command::Disarm
-                    | Command::SetMode(_)
-                    | Command::FlyPath(_)
-                    | Command::SetReference(_)
-                    | Command::SetPositionRef(..)
-                    | Command::Terminate
-            );
-            if takes_over && *outcome == Outcome::Accepted {
-                let what = match command {
-                    Command::SetMode(mode) => format!("set the mode to {}", mode.name()),
-                    other => other.name().to_string(),
-                };
-                return Some(format!("a ground station took over ({what})"));
-            }
-        }
-        let mine = self
-            .commands
-            .iter()
-            .zip(outcomes)
-            .any(|(c, o)| *o == Outcome::Accepted && changes_mode(c));
-        let awaiting_recording = self.awaits_recording();
-        for event in out.events.iter() {
-            match event {
-                // A failsafe that only reports (or zeroes one command) leaves the mode alone.
-                Event::Failsafe(kind, action)
-                    if !matches!(action, FailsafeAction::Report | FailsafeAction::ZeroCommand) =>
-                {
-                    return Some(format!("failsafe {kind:?} ({action:?})"));
-                }
-                Event::ModeChanged { from, to } => {
-                    // IDENTIFY's own return to BALANCE at the end of its recording.
-                    let identify_done = *from == Mode::Identify
-                        && *to == Mode::Balance
-                        && (awaiting_recording
-                            || out.events.iter().any(|e| *e == Event::IdentifyDone));
-                    if !mine && !identify_done {
-                        return Some(format!(
-                            "the mode changed from {} to {}",
-                            from.name(),
-                            to.name()
-                        ));
-                    }
-                }
-                _ => {}
-            }
-        }
-        None
-    }
-
     /// Frames stopped coming: a failsafe that fired then aborts the mission too.
     pub fn frames_lost(&mut self, t: f64, events: &crate::mode::Events, core: &Core) {
         if self.aborted.is_some() || self.pending == Pending::Ended {
             return;
         }
-        let Some(why) = events.iter().find_map(|e| match e {
-            Event::Failsafe(kind, action)
-                if !matches!(action, FailsafeAction::Report | FailsafeAction::ZeroCommand) =>
-            {
-                Some(format!("failsafe {kind:?} ({action:?})"))
-            }
-            _ => None,
-        }) else {
+        let Some(why) = events.iter().find_map(failsafe_takes_over) else {
             return;
         };
         tracing::warn!(t, "mission aborted: {why}");
@@ -589,172 +468,6 @@ impl MissionPort {
             }
         }
         let time_us = self.last.map_or(0, |telemetry| telemetry.time_us);
-        self.publish_steps(hub, time_us);
+        self.feed.publish(hub, self.end.as_ref(), time_us);
     }
-}
-
-fn changes_mode(command: &Command) -> bool {
-    matches!(
-        command,
-        Command::Arm | Command::Disarm | Command::SetMode(_) | Command::FlyPath(_)
-    )
-}
-
-/// The safest mode to leave the robot in after a failed mission: LQR with a model, else
-/// BALANCE (`None`: disarmed or fallen, or already there).
-fn safe_mode(core: &Core) -> Option<Mode> {
-    if !core.armed() || core.mode() == Mode::Fallen {
-        return None;
-    }
-    // The core's own rule: LQR with any plane's accepted (stabilising) model.
-    let accepted = Plane::BOTH
-        .iter()
-        .any(|p| core.lqr(*p).is_some_and(|d| d.stabilises()));
-    let target = if accepted { Mode::Lqr } else { Mode::Balance };
-    (core.mode() != target && !(core.mode() == Mode::Lqr && target == Mode::Balance))
-        .then_some(target)
-}
-
-/// The vehicle as the mission sees it at `t`: the last tick's state.
-fn vehicle_state(t: f64, core: &Core, last: Option<&Telemetry>) -> VehicleState {
-    let plane = |i: usize| match last {
-        Some(tm) => PlaneState {
-            tilt: tm.states[i][1].to_degrees(),
-            rate: tm.states[i][3].to_degrees(),
-            position: tm.states[i][0],
-            velocity: tm.states[i][2],
-            reference: tm.reference[i],
-        },
-        None => PlaneState::default(),
-    };
-    VehicleState {
-        time: t,
-        mode: core.mode().name().to_string(),
-        armed: core.armed(),
-        planes: [plane(0), plane(1)],
-    }
-}
-
-/// IDENTIFY's parameters and the switch, in one tick.
-fn excite_commands(excitation: &Excitation) -> Vec<Command> {
-    let code = crate::params::id_planes_code(excitation.planes);
-    let mut commands = vec![Command::SetParam(P::ID_PLANES, code)];
-    if let Some(alpha) = excitation.alpha {
-        commands.push(Command::SetParam(P::ID_ALPHA, alpha));
-    }
-    if let Some(periods) = excitation.periods {
-        commands.push(Command::SetParam(P::ID_PERIODS, periods.round()));
-    }
-    if let Some(lead) = excitation.lead {
-        commands.push(Command::SetParam(P::ID_LEAD_S, lead));
-    }
-    commands.push(Command::SetMode(Mode::Identify));
-    commands
-}
-
-/// Installs the models of an identification whose every plane was accepted.
-fn use_model(core: &mut Core, outcomes: &[IdentifyOutcome]) -> Result<(), String> {
-    if outcomes.is_empty() {
-        return Err("the identification has no plane".to_string());
-    }
-    for outcome in outcomes {
-        match &outcome.result {
-            Ok(id) if id.accepted => {}
-            Ok(id) => {
-                return Err(format!(
-                    "the model of {} was not accepted: {}",
-                    outcome.plane, id.reason
-                ));
-            }
-            Err(e) => return Err(format!("no model of {}: {e}", outcome.plane)),
-        }
-    }
-    for outcome in outcomes {
-        let (Ok(id), Ok(plane)) = (&outcome.result, outcome.plane.parse::<Plane>()) else {
-            continue;
-        };
-        design_plane(
-            core,
-            plane,
-            &PlanarModel::new(id.p),
-            ModelSource::Identified,
-        )
-        .map_err(|e| {
-            format!(
-                "the LQR design on the model of {} failed: {e}",
-                outcome.plane
-            )
-        })?;
-        tracing::info!(plane = %outcome.plane, p = ?id.p, "model installed by the mission");
-    }
-    Ok(())
-}
-
-/// The commands that make TRACK follow `path` from where the vehicle is: entering TRACK
-/// or from where TRACK holds now; the path starts [`TRACK_LEAD`] after `time_us`.
-fn path_commands(
-    path: &PathSpec,
-    core: &Core,
-    last: Option<&Telemetry>,
-    time_us: u64,
-) -> Result<Vec<Command>, String> {
-    let now = time_us as f64 * 1e-6;
-    let in_track = core.mode() == Mode::Track;
-    let (from, start) = match (in_track, last) {
-        (true, Some(tm)) => {
-            let origin = core.track_origin();
-            (
-                [tm.reference[0] - origin[0], tm.reference[1] - origin[1]],
-                now + TRACK_LEAD,
-            )
-        }
-        _ => ([0.0; 2], now + TRACK_LEAD),
-    };
-    let reference = match path {
-        PathSpec::SmoothStep {
-            axis,
-            distance,
-            duration,
-        } => Reference::SmoothStep {
-            axis: axis.parse::<Plane>().map_err(|e| e.to_string())?,
-            from,
-            distance: *distance,
-            start,
-            duration: *duration,
-        },
-        PathSpec::Circle { radius, period } => Reference::Circle {
-            from,
-            radius: *radius,
-            period: *period,
-            start,
-        },
-        PathSpec::FigureEight { size, period } => Reference::FigureEight {
-            from,
-            size: *size,
-            period: *period,
-            start,
-        },
-        PathSpec::Track(spec) => spec.parse::<TrackSpec>()?.reference_from(from, start),
-        PathSpec::Waypoints {
-            points,
-            speed,
-            dwell,
-        } => {
-            // In the local frame, from where the ball is: the core moves it into TRACK's.
-            let speed = speed.unwrap_or_else(|| core.params().get(P::MIS_SPEED));
-            let here = last.map_or([0.0; 2], |tm| [tm.states[0][0], tm.states[1][0]]);
-            let path =
-                WaypointPath::new(here, points, speed, *dwell, now).map_err(|e| e.to_string())?;
-            return Ok(vec![Command::FlyPath(path)]);
-        }
-    };
-    if let Some(problem) = reference.problem() {
-        return Err(problem.to_string());
-    }
-    let mut commands = Vec::with_capacity(2);
-    if !in_track {
-        commands.push(Command::SetMode(Mode::Track));
-    }
-    commands.push(Command::SetReference(reference));
-    Ok(commands)
 }
