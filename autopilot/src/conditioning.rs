@@ -133,11 +133,6 @@ impl Conditioner {
         self.jumps
     }
 
-    /// The gyro bias in use, rad/s.
-    pub fn gyro_bias(&self) -> [f64; 2] {
-        self.bias
-    }
-
     /// The last conditioned states.
     pub fn states(&self) -> &PlanarStates {
         &self.states
