@@ -291,7 +291,8 @@ impl Core {
         self.tracking.reference()
     }
 
-    /// Tests: treat every MPC solve as failed.
+    /// Tests: treat every MPC solve as failed (feature `test-hooks`).
+    #[cfg(any(test, feature = "test-hooks"))]
     pub fn force_mpc_failure(&mut self, on: bool) {
         self.tracking.force_failure(on);
     }
