@@ -14,9 +14,9 @@ use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
 use crate::control::{DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper};
 use crate::design::LqrDesign;
 use crate::identify::multisine::{self, Multisine, Phases};
-use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome, Slowed};
+use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome};
 use crate::mpc::DualModeMpc;
-use crate::mpc::reference::Reference;
+use crate::mpc::reference::{Reference, SpeedBound};
 pub use crate::mpc::tracking::MpcStep;
 use crate::mpc::tracking::{PlaneLoop, Tracker};
 use crate::params::{P, Params};
@@ -177,9 +177,6 @@ pub struct BoardFaults {
 /// Faults of one kind within this many frames of the last are counted but not reported again
 /// (a board that keeps failing must not flood the events).
 const FAULT_QUIET_FRAMES: u32 = 200;
-
-/// The most a reference is slowed to the MPC's speed bound; a faster one is refused.
-const MAX_SLOWING: f64 = 50.0;
 
 /// The result of a tick.
 #[derive(Debug, Clone, Copy)]
@@ -512,7 +509,9 @@ impl Core {
                 if let Some(problem) = reference.problem() {
                     return Err(Outcome::Denied(problem));
                 }
-                let (reference, slowed) = self.within_speed_bound(reference)?;
+                let (reference, slowed) = reference
+                    .within_speed_bound(&self.speed_bound())
+                    .map_err(Outcome::Denied)?;
                 self.tracking.set_reference(reference);
                 if let Some(slowed) = slowed {
                     events.push(Event::ReferenceSlowed(slowed));
@@ -539,8 +538,9 @@ impl Core {
                 if self.mode != Mode::Track {
                     self.can_enter(Mode::Track)?;
                 }
-                let (reference, slowed) =
-                    self.within_speed_bound(Reference::Waypoints(relative))?;
+                let (reference, slowed) = Reference::Waypoints(relative)
+                    .within_speed_bound(&self.speed_bound())
+                    .map_err(Outcome::Denied)?;
                 if self.mode != Mode::Track {
                     self.set_mode(Mode::Track, events);
                 }
@@ -572,63 +572,13 @@ impl Core {
         Ok(())
     }
 
-    /// `reference` (a waypoint path's legs at `MIS_ACC`), or the same path slowed so that no
-    /// axis asks more than `MPC_REF_SPEED` times
-    /// `MPC_SPEED_MAX`, nor a curve more than `MPC_REF_ACC` of acceleration, with what to say
-    /// about it (the caller's event, after any mode change); refused when that would make it
-    /// over 50 times slower.
-    /// With `MPC_REF_SPEED = 0` a reference is kept as it is; past `MPC_SPEED_MAX` the event
-    /// says that the MPC's bounds hold it back.
-    fn within_speed_bound(
-        &self,
-        reference: Reference,
-    ) -> Result<(Reference, Option<Slowed>), Outcome> {
-        let reference = self.with_leg_acceleration(reference);
-        let bound = self.params.get(P::MPC_SPEED_MAX);
-        let fraction = self.params.get(P::MPC_REF_SPEED);
-        let acceleration_max = self.params.get(P::MPC_REF_ACC);
-        let asked = reference.peak_plane_speed();
-        let asked_acceleration = reference.peak_plane_acceleration();
-        let allowed = fraction * bound;
-        // Slowed f times, a reference's speeds are divided by f and its accelerations by f^2.
-        let by_speed = if fraction > 0.0 { asked / allowed } else { 0.0 };
-        let by_acceleration = if acceleration_max > 0.0 {
-            (asked_acceleration / acceleration_max).sqrt()
-        } else {
-            0.0
-        };
-        let factor = by_speed.max(by_acceleration);
-        let slowed = Slowed {
-            asked_mps: asked,
-            allowed_mps: if fraction > 0.0 { allowed } else { bound },
-            asked_mps2: asked_acceleration,
-            allowed_mps2: acceleration_max,
-            factor: factor.max(1.0),
-        };
-        if factor <= 1.0 {
-            // Followed as given. With MPC_REF_SPEED = 0 (the paper's) the MPC's bounds hold the
-            // ball back, and a reference beyond them says so.
-            let announced = fraction <= 0.0 && asked > bound;
-            return Ok((reference, announced.then_some(slowed)));
-        }
-        if factor > MAX_SLOWING {
-            return Err(Outcome::Denied(
-                "the reference would have to be slowed over 50 times for the MPC's bounds",
-            ));
-        }
-        let slowed_reference = reference
-            .slowed(factor)
-            .map_err(|_| Outcome::Denied("the reference cannot be slowed to the MPC's bounds"))?;
-        Ok((slowed_reference, Some(slowed)))
-    }
-
-    /// A waypoint path's legs at `MIS_ACC` (other references as they are).
-    fn with_leg_acceleration(&self, reference: Reference) -> Reference {
-        match reference {
-            Reference::Waypoints(path) => {
-                Reference::Waypoints(path.with_acceleration(self.params.get(P::MIS_ACC)))
-            }
-            other => other,
+    /// How fast a commanded reference may ask the ball to go.
+    fn speed_bound(&self) -> SpeedBound {
+        SpeedBound {
+            speed_max: self.params.get(P::MPC_SPEED_MAX),
+            speed_fraction: self.params.get(P::MPC_REF_SPEED),
+            acceleration_max: self.params.get(P::MPC_REF_ACC),
+            leg_acceleration: self.params.get(P::MIS_ACC),
         }
     }
 

@@ -7,6 +7,24 @@ use std::f64::consts::PI;
 use hal::Plane;
 
 use super::waypoints::WaypointPath;
+use crate::mode::Slowed;
+
+/// The most a reference is slowed to the MPC's speed bound; a faster one is refused.
+pub const MAX_SLOWING: f64 = 50.0;
+
+/// How fast a reference may ask the ball to go (`MPC_SPEED_MAX`, `MPC_REF_SPEED`,
+/// `MPC_REF_ACC`, `MIS_ACC`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedBound {
+    /// The MPC's speed bound, m/s.
+    pub speed_max: f64,
+    /// The fraction of `speed_max` a reference is slowed to (0: followed as given).
+    pub speed_fraction: f64,
+    /// The largest acceleration a curve may ask of either axis, m/s^2 (0: no limit).
+    pub acceleration_max: f64,
+    /// The acceleration of a waypoint path's legs, m/s^2.
+    pub leg_acceleration: f64,
+}
 
 /// A reference path; times are vehicle seconds, positions metres from the TRACK origin.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -229,6 +247,69 @@ impl Reference {
             }
         }
         Ok(slowed)
+    }
+
+    /// This reference (a waypoint path's legs at `bound.leg_acceleration`), or the same path
+    /// slowed so that no axis asks more than `speed_fraction` times `speed_max`, nor a curve more
+    /// than `acceleration_max`, with what to say about it; refused when that would make it over
+    /// [`MAX_SLOWING`] times slower.
+    /// With `speed_fraction = 0` a reference is kept as it is; past `speed_max` the [`Slowed`]
+    /// says that the MPC's bounds hold it back.
+    ///
+    /// # Errors
+    /// Why the reference cannot be followed within the bound.
+    pub fn within_speed_bound(
+        self,
+        bound: &SpeedBound,
+    ) -> Result<(Reference, Option<Slowed>), &'static str> {
+        let reference = self.with_leg_acceleration(bound.leg_acceleration);
+        let SpeedBound {
+            speed_max,
+            speed_fraction: fraction,
+            acceleration_max,
+            ..
+        } = *bound;
+        let asked = reference.peak_plane_speed();
+        let asked_acceleration = reference.peak_plane_acceleration();
+        let allowed = fraction * speed_max;
+        // Slowed f times, a reference's speeds are divided by f and its accelerations by f^2.
+        let by_speed = if fraction > 0.0 { asked / allowed } else { 0.0 };
+        let by_acceleration = if acceleration_max > 0.0 {
+            (asked_acceleration / acceleration_max).sqrt()
+        } else {
+            0.0
+        };
+        let factor = by_speed.max(by_acceleration);
+        let slowed = Slowed {
+            asked_mps: asked,
+            allowed_mps: if fraction > 0.0 { allowed } else { speed_max },
+            asked_mps2: asked_acceleration,
+            allowed_mps2: acceleration_max,
+            factor: factor.max(1.0),
+        };
+        if factor <= 1.0 {
+            // Followed as given. With a fraction of 0 (the paper's) the MPC's bounds hold the
+            // ball back, and a reference beyond them says so.
+            let announced = fraction <= 0.0 && asked > speed_max;
+            return Ok((reference, announced.then_some(slowed)));
+        }
+        if factor > MAX_SLOWING {
+            return Err("the reference would have to be slowed over 50 times for the MPC's bounds");
+        }
+        let slowed_reference = reference
+            .slowed(factor)
+            .map_err(|_| "the reference cannot be slowed to the MPC's bounds")?;
+        Ok((slowed_reference, Some(slowed)))
+    }
+
+    /// A waypoint path's legs at `acceleration` (other references as they are).
+    fn with_leg_acceleration(self, acceleration: f64) -> Reference {
+        match self {
+            Reference::Waypoints(path) => {
+                Reference::Waypoints(path.with_acceleration(acceleration))
+            }
+            other => other,
+        }
     }
 
     /// When the path starts moving, s (hold: 0).
