@@ -13,7 +13,9 @@ use hal::{Kinematics, MotorCommand, PlanarCommand, Plane, SensorFrame, SensorSta
 use crate::conditioning::{Conditioner, ConditioningSettings, PlanarStates};
 use crate::control::{DoubleLoop, DoubleLoopGains, InnerLoop, PidGains, StateFeedback, YawDamper};
 use crate::design::LqrDesign;
-use crate::identify::multisine::{self, Multisine, Phases};
+pub use crate::identify::excitation::Excitation;
+use crate::identify::excitation::{ExcitationAt, ExcitationSettings};
+use crate::identify::multisine::{self, Phases};
 use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome};
 use crate::mpc::DualModeMpc;
 use crate::mpc::reference::{Reference, SpeedBound};
@@ -38,13 +40,7 @@ struct Gains {
     clock_jump_us: u64,
     clock_action: u32,
     period: f64,
-    id_alpha: f64,
-    id_planes: [bool; 2],
-    id_length: f64,
-    id_lead_in: f64,
-    /// ID_DESIGN: the designed amplitudes instead of the paper's.
-    id_designed: bool,
-    id_phases: Phases,
+    excitation: ExcitationSettings,
 }
 
 impl Gains {
@@ -93,15 +89,17 @@ impl Gains {
             clock_jump_us: (p.get(P::FS_CLK_JUMP) * 1e6 / p.get(P::LOOP_HZ)).round() as u64,
             clock_action: p.get(P::FS_CLK_ACT).round() as u32,
             period: p.loop_period(),
-            id_alpha: p.get(P::ID_ALPHA),
-            id_planes: crate::params::id_planes_of(p.get(P::ID_PLANES)),
-            id_length: p.get(P::ID_PERIODS).round() * multisine::PERIOD,
-            id_lead_in: p.get(P::ID_LEAD_S),
-            id_designed: p.get(P::ID_DESIGN) >= 0.5,
-            id_phases: if p.get(P::ID_PHASES) >= 0.5 {
-                Phases::Schroeder
-            } else {
-                Phases::Zero
+            excitation: ExcitationSettings {
+                alpha: p.get(P::ID_ALPHA),
+                planes: crate::params::id_planes_of(p.get(P::ID_PLANES)),
+                length: p.get(P::ID_PERIODS).round() * multisine::PERIOD,
+                lead_in: p.get(P::ID_LEAD_S),
+                designed: p.get(P::ID_DESIGN) >= 0.5,
+                phases: if p.get(P::ID_PHASES) >= 0.5 {
+                    Phases::Schroeder
+                } else {
+                    Phases::Zero
+                },
             },
         }
     }
@@ -146,21 +144,6 @@ pub struct Telemetry {
     pub reference: [f64; 2],
     /// In TRACK on a waypoint path: how many waypoints the reference has reached.
     pub waypoints_reached: u8,
-}
-
-/// A running IDENTIFY: which planes, their multisines, and when it started.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Excitation {
-    /// Excited planes (x, y).
-    pub planes: [bool; 2],
-    /// The multisine of each plane.
-    pub multisine: [Multisine; 2],
-    /// Frame time at the start, us.
-    pub start_us: u64,
-    /// Excitation before the recording starts, s.
-    pub lead_in: f64,
-    /// Recording length, s.
-    pub length: f64,
 }
 
 /// Faults of the board's frames the core has seen since it started.
@@ -469,7 +452,8 @@ impl Core {
                 match mode {
                     Mode::Idle => self.disarm(events),
                     Mode::Identify => {
-                        self.excitation = Some(self.excitation_from(frame.time_us));
+                        self.excitation =
+                            Some(Excitation::start(&self.gains.excitation, frame.time_us));
                         self.set_mode(mode, events);
                     }
                     _ => self.set_mode(mode, events),
@@ -579,29 +563,6 @@ impl Core {
             speed_fraction: self.params.get(P::MPC_REF_SPEED),
             acceleration_max: self.params.get(P::MPC_REF_ACC),
             leg_acceleration: self.params.get(P::MIS_ACC),
-        }
-    }
-
-    /// The multisine excitation IDENTIFY starts at `start_us` with the current parameters.
-    fn excitation_from(&self, start_us: u64) -> Excitation {
-        let g = &self.gains;
-        let excited = |i: usize, offset| {
-            let m = Multisine::paper(g.id_alpha, offset, g.id_phases);
-            let m = if g.id_designed {
-                m.with_amplitudes(multisine::DESIGNED_AMPLITUDES)
-            } else {
-                m
-            };
-            m.scaled_if(g.id_planes[i])
-        };
-        // Both planes at once: x on lines one bin above y's, so they never collide.
-        let both = g.id_planes[0] && g.id_planes[1];
-        Excitation {
-            planes: g.id_planes,
-            multisine: [excited(0, u32::from(both)), excited(1, 0)],
-            start_us,
-            lead_in: g.id_lead_in,
-            length: g.id_length,
         }
     }
 
@@ -811,13 +772,15 @@ impl Core {
         if self.mode == Mode::Identify
             && let Some(ex) = self.excitation
         {
-            let t = frame.time_us.saturating_sub(ex.start_us) as f64 * 1e-6;
-            if t >= ex.lead_in + ex.length - 1e-9 {
-                events.push(Event::IdentifyDone);
-                self.set_mode(Mode::Balance, &mut events);
-            } else {
-                self.last_d = [ex.multisine[0].value(t), ex.multisine[1].value(t)];
-                self.recording = t >= ex.lead_in - 1e-9;
+            match ex.at(frame.time_us) {
+                ExcitationAt::Done => {
+                    events.push(Event::IdentifyDone);
+                    self.set_mode(Mode::Balance, &mut events);
+                }
+                ExcitationAt::Running { d, recording } => {
+                    self.last_d = d;
+                    self.recording = recording;
+                }
             }
         }
 

@@ -14,6 +14,7 @@
 
 pub mod closed_loop;
 pub mod direct;
+pub mod excitation;
 pub mod experiment;
 pub mod frequency_fit;
 pub mod frequency_response;
