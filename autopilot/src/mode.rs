@@ -64,7 +64,7 @@ pub enum Command {
     SetMode(Mode),
     /// Set a parameter.
     SetParam(P, f64),
-    /// Set the position reference of a plane, m (LQR holds it).
+    /// Set the position the LQR holds in a plane, m (`Telemetry::hold_position`).
     SetPositionRef(Plane, f64),
     /// Set TRACK's reference path (relative to where TRACK started).
     SetReference(crate::mpc::reference::Reference),

@@ -122,7 +122,7 @@ impl Core {
             Command::SetParam(p, value) => self.set_param(p, value, events)?,
             Command::SetReference(reference) => self.set_reference(reference, events)?,
             Command::FlyPath(path) => self.fly_path(&path, frame, events)?,
-            Command::SetPositionRef(plane, pos) => self.set_position_ref(plane, pos)?,
+            Command::SetPositionRef(plane, pos) => self.set_hold(plane, pos)?,
             Command::GcsHeartbeat => {
                 self.gcs_last_us = Some(frame.time_us);
                 self.gcs_lost = false;
@@ -253,12 +253,12 @@ impl Core {
         }
     }
 
-    /// The position reference of `plane`, m (LQR holds it).
-    fn set_position_ref(&mut self, plane: Plane, pos: f64) -> Result<(), Outcome> {
+    /// The position the LQR holds in `plane`, m.
+    fn set_hold(&mut self, plane: Plane, pos: f64) -> Result<(), Outcome> {
         if !pos.is_finite() {
             return Err(Outcome::Denied("the position reference must be finite"));
         }
-        self.position_ref[plane.index()] = pos;
+        self.hold[plane.index()] = pos;
         Ok(())
     }
 }

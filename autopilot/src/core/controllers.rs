@@ -44,13 +44,13 @@ impl Core {
             }
             self.feedback.iter_mut().for_each(StateFeedback::reset);
             for i in 0..2 {
-                self.position_ref[i] = self.last_states[i][0];
+                self.hold[i] = self.last_states[i][0];
             }
         }
         if to == Mode::Track {
             let fc = self.params.get(P::MPC_LPF_HZ);
             self.tracking
-                .start(self.position_ref, fc, 1.0 / self.settings.period);
+                .start(self.hold, fc, 1.0 / self.settings.period);
         }
         self.mode = to;
     }
@@ -111,7 +111,7 @@ impl Core {
         (planar, yaw)
     }
 
-    /// LQR and TRACK: each plane's LQR on the error from the position reference, plus TRACK's MPC
+    /// LQR and TRACK: each plane's LQR on the error from the hold position, plus TRACK's MPC
     /// input; a plane without an LQR keeps the double loop.
     fn state_feedback(&mut self, frame: &SensorFrame, states: &PlanarStates, dt: f64) -> [f64; 2] {
         let gains = self.settings.controllers;
@@ -131,7 +131,7 @@ impl Core {
                     .then(|| self.tracking.estimate(i))
                     .flatten();
                 let s = &estimated.unwrap_or(states[i]);
-                let error = [s[0] - self.position_ref[i], s[1], s[2], s[3]];
+                let error = [s[0] - self.hold[i], s[1], s[2], s[3]];
                 planar[i] = self.feedback[i].update(&design.k, &error, mpc_input[i]);
             } else {
                 planar[i] = self.balance[i].update(&gains.balance, &states[i], 0.0, dt);
@@ -144,7 +144,7 @@ impl Core {
     fn track(&mut self, time_us: u64, states: &PlanarStates) -> [f64; 2] {
         let loops = [0, 1].map(|i| PlaneLoop {
             active: self.lqr[i].is_some(),
-            hold: self.position_ref[i],
+            hold: self.hold[i],
             previous: self.feedback[i].previous(),
         });
         self.tracking

@@ -63,7 +63,8 @@ pub struct Core {
     faults: BoardFaults,
     frames_since_fault: [u32; 2],
     bad_inputs: u32,
-    position_ref: [f64; 2],
+    /// The position the LQR holds per plane, m.
+    hold: [f64; 2],
     last_states: PlanarStates,
     excitation: Option<Excitation>,
     last_d: [f64; 2],
@@ -91,7 +92,7 @@ impl Core {
             faults: BoardFaults::default(),
             frames_since_fault: [u32::MAX; 2],
             bad_inputs: 0,
-            position_ref: [0.0; 2],
+            hold: [0.0; 2],
             last_states: [[0.0; 4]; 2],
             excitation: None,
             last_d: [0.0; 2],

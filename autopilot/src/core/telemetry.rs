@@ -17,8 +17,9 @@ pub struct Telemetry {
     pub armed: bool,
     /// Conditioned states per plane `[pos, tilt, pos', tilt']`.
     pub states: PlanarStates,
-    /// Position reference per plane, m.
-    pub position_ref: [f64; 2],
+    /// The position the LQR holds per plane, m: where LQR or TRACK was entered, or where
+    /// `SetPositionRef` put it (logged as `position_ref`).
+    pub hold_position: [f64; 2],
     /// Planar commands per plane, steps/s.
     pub planar: [f64; 2],
     /// Yaw command, steps/s.
@@ -41,7 +42,8 @@ pub struct Telemetry {
     pub mpc_raw: [f64; 2],
     /// The MPC's input after the Butterworth low-pass (what is added to the LQR), steps/s.
     pub mpc_filtered: [f64; 2],
-    /// The position reference now, per plane, m.
+    /// Where the ball is asked to be now per plane, m: in TRACK the tracked reference's
+    /// position (from TRACK's origin), else the hold position.
     pub reference: [f64; 2],
     /// In TRACK on a waypoint path: how many waypoints the reference has reached.
     pub waypoints_reached: u8,
@@ -64,7 +66,7 @@ impl Core {
             mode: self.mode,
             armed: self.armed,
             states: self.last_states,
-            position_ref: self.position_ref,
+            hold_position: self.hold,
             planar,
             yaw_command: yaw,
             yaw_rate: frame.yaw_rate,
@@ -78,7 +80,7 @@ impl Core {
             reference: if tracking {
                 self.tracking.position_at(frame.time_us)
             } else {
-                self.position_ref
+                self.hold
             },
             waypoints_reached: if tracking {
                 self.tracking.waypoints_reached(frame.time_us) as u8

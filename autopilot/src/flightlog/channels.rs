@@ -273,7 +273,7 @@ impl ReferenceMsg {
         Self {
             time_us: t.time_us,
             reference: t.reference,
-            position_ref: t.position_ref,
+            position_ref: t.hold_position,
             position: [t.states[0][0], t.states[1][0]],
         }
     }

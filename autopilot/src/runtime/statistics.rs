@@ -172,7 +172,7 @@ impl RunStats {
             }
             if matches!(core.mode(), Mode::Lqr | Mode::Track) {
                 for i in 0..2 {
-                    let drift = states[i][0] - out.telemetry.position_ref[i];
+                    let drift = states[i][0] - out.telemetry.hold_position[i];
                     self.max_abs_position[i] = self.max_abs_position[i].max(drift.abs());
                 }
             }
