@@ -339,6 +339,8 @@ impl Core {
 }
 
 #[cfg(test)]
+mod failsafe_tests;
+#[cfg(test)]
 mod fault_tests;
 #[cfg(test)]
 mod tests;
