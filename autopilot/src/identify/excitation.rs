@@ -87,3 +87,49 @@ impl Excitation {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(planes: [bool; 2]) -> ExcitationSettings {
+        ExcitationSettings {
+            alpha: 1.0,
+            planes,
+            length: 200.0,
+            lead_in: 5.0,
+            designed: false,
+            phases: Phases::Schroeder,
+        }
+    }
+
+    #[test]
+    fn an_excitation_leads_in_then_records_then_is_done() {
+        // GIVEN an excitation of x alone started at 1 s, 5 s of lead-in and 200 s recorded
+        let ex = Excitation::start(&settings([true, false]), 1_000_000);
+        // WHEN it is asked at 2 s, 7 s and 206 s
+        let at = |s: u64| ex.at(s * 1_000_000);
+        // THEN it excites x only, records after the lead-in and ends after the recording
+        let ExcitationAt::Running { d, recording } = at(2) else {
+            panic!("running at 2 s");
+        };
+        assert!(d[0] != 0.0 && d[1] == 0.0 && !recording);
+        assert!(matches!(
+            at(7),
+            ExcitationAt::Running {
+                recording: true,
+                ..
+            }
+        ));
+        assert_eq!(at(206), ExcitationAt::Done);
+    }
+
+    #[test]
+    fn both_planes_at_once_use_lines_one_bin_apart() {
+        // GIVEN both planes excited
+        let ex = Excitation::start(&settings([true, true]), 0);
+        // THEN x's lines sit one bin above y's
+        let [x, y] = ex.multisine.map(|m| m.bins());
+        assert_eq!(x, y.map(|b| b + 1));
+    }
+}
