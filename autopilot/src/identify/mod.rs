@@ -4,6 +4,7 @@
 
 pub use ballbot_control::identify::*;
 
+pub mod excitation;
 pub mod file;
 pub mod plots;
 pub mod summary;
