@@ -13,7 +13,7 @@ use super::{P, Params};
 /// 4.5-6.8 us each, 0.9-1.4 ns per `n^2`; the upper figure is taken. On random QPs whose every
 /// constraint involves every variable (the MPC's bound rows involve a few: an input bound one,
 /// a state bound the inputs before its step) the same solver takes 4.2-4.6 ns per `n^2` at
-/// n = 40 to 230 (`active_set_iteration_cost` below, on this machine under two other builds):
+/// n = 40 to 230 (`cargo bench -p ballbot-control --bench active_set`, on this machine under two other builds):
 /// the constant is the MPC's own problem's, not a worst case over all QPs.
 pub const ITERATION_NS_PER_VAR2: f64 = 1.4;
 
@@ -163,52 +163,6 @@ mod tests {
                     p
                 );
             }
-        }
-    }
-
-    /// Measures the constant: Goldfarb-Idnani on random dense QPs of the MPC's sizes, time per
-    /// iteration over n^2. `cargo test -p autopilot --lib -- --ignored --nocapture
-    /// active_set_iteration_cost` (test profile: optimised).
-    #[test]
-    #[ignore = "a measurement, not a check"]
-    fn active_set_iteration_cost() {
-        use crate::mpc::active_set::{DualActiveSet, Normal};
-        use nalgebra::DMatrix;
-        let mut state = 11u64;
-        let mut next = move || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        for n in [40, 70, 140, 230] {
-            let a = DMatrix::from_fn(n, n, |_, _| next());
-            let h = &a * a.transpose() + DMatrix::identity(n, n);
-            let normals: Vec<Normal> = (0..2 * n)
-                .map(|_| Normal {
-                    entries: (0..n).map(|i| (i, next())).collect(),
-                    scale: 1.0,
-                })
-                .collect();
-            let mut qp = DualActiveSet::new(&h, normals, vec![]).unwrap();
-            qp.set_warm_start(false);
-            qp.set_iteration_limit(100_000);
-            let lin: Vec<f64> = (0..n).map(|_| 50.0 * next()).collect();
-            let b: Vec<f64> = (0..2 * n).map(|_| -next().abs()).collect();
-            let mut x = vec![0.0; n];
-            let (mut iterations, mut seconds) = (0usize, 0.0);
-            for _ in 0..20 {
-                let t = std::time::Instant::now();
-                iterations += qp.solve(&lin, &b, &mut x).unwrap();
-                seconds += t.elapsed().as_secs_f64();
-            }
-            let per = seconds / iterations as f64;
-            eprintln!(
-                "n = {n}: {} iterations a solve, {:.2} us each, {:.2} ns per n^2",
-                iterations / 20,
-                per * 1e6,
-                per * 1e9 / (n * n) as f64
-            );
         }
     }
 
