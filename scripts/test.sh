@@ -9,6 +9,17 @@ export LOG_DIR="${TMPDIR:-/tmp}/ballbot-test-logs"
 
 echo "== cargo fmt"
 cargo fmt --all -- --check
+echo "== layout"
+# The algorithms' crate depends on nothing of the product's tools.
+forbidden=$(cargo tree -p ballbot-control -e normal,build --prefix none \
+  | grep -E '^(clap|tokio|foxglove|plotters|indicatif|mcap) ' || true)
+if [ -n "$forbidden" ]; then
+  echo "ballbot-control depends on: $forbidden" >&2
+  exit 1
+fi
+# No function over 120 lines and no file over 600 in the wiring, the algorithms and the CLI.
+python3 scripts/long_functions.py control/src autopilot/src/core autopilot/src/runtime \
+  autopilot/src/mpc autopilot/src/identify autopilot/src/mission autopilot/src/bin
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
 echo "== cargo test"

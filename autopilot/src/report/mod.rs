@@ -1,5 +1,5 @@
-//! The run report (DESIGN.md section 9): an interface that scripts and tests read, so fields
-//! are added, never renamed.
+//! The run report: an interface that scripts and tests read, so fields are added, never
+//! renamed.
 
 use std::collections::BTreeMap;
 

@@ -1,5 +1,5 @@
 //! Indirect closed-loop grey-box identification (the paper's section III-C, made concrete in
-//! DESIGN.md section 6 step 4): fit `p1..p8` of the paper's model so that the closed loop as it
+//! `docs/identification.md`): fit `p1..p8` of the paper's model so that the closed loop as it
 //! ran, driven by the recorded excitation `d` alone, reproduces the measured states. `d` is
 //! uncorrelated with the sensor noise that the feedback carries into the plant's input, so the
 //! estimate is unbiased where a direct fit from `(u, x)` is not.
