@@ -35,9 +35,20 @@ impl Plan {
         let ts = experiment.ts;
         let period_samples = (experiment.period / ts).round() as usize;
         let need = 2 * period_samples;
-        if record.len() < need || period_samples < 100 {
+        // Every series the later steps read, as long as the shortest of them.
+        let have = [
+            record.d.len(),
+            record.x.len(),
+            record.u.len(),
+            record.error.len(),
+            record.integral.len(),
+        ]
+        .into_iter()
+        .min()
+        .unwrap_or(0);
+        if have < need || period_samples < 100 {
             return Err(IdentifyError::TooLittleData {
-                have: record.len(),
+                have,
                 need,
                 period: experiment.period,
             });
