@@ -81,20 +81,18 @@ mod tests {
     use hal::{Plant, PlantParams};
 
     #[test]
-    fn the_riccati_residual_on_the_ballbot_model_is_below_1e_9() {
-        let lin = Plant::new(PlantParams::default(), 0).linearize();
-        let model = PlanarModel::from_ab(&lin.a, &lin.b);
-        let mut params = Params::default();
-        for delay in [0.0, 1.0] {
-            params.set(P::LQR_DELAY, delay).unwrap();
-            let d = design_lqr(&model, ModelSource::Truth, &params, 0.005).unwrap();
-            assert!(
-                d.residual < 1e-9,
-                "delay {delay}: residual {:e}",
-                d.residual
-            );
-            assert!(d.max_abs_eig < 1.0);
-        }
+    fn the_control_crates_reference_data_is_the_default_plant_and_parameters() {
+        use ballbot_control::testing;
+        let plant = PlantParams::default();
+        let lin = Plant::new(plant.clone(), 0).linearize();
+        assert_eq!(testing::ballbot().p, lin.paper_parameters());
+        assert_eq!(testing::RADIUS, plant.ball.radius);
+        let params = Params::default();
+        assert_eq!(testing::TS, params.loop_period());
+        assert_eq!(
+            testing::balance_gains(),
+            crate::Core::new(params).balance_gains()
+        );
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! grey-box identification ([`identify`]) and the dual-mode MPC with its QP solvers ([`mpc`]).
 //!
 //! Plain settings structs in, results out: no parameter table, no environment, no I/O, no
-//! threads. The autopilot converts its parameters to these settings at its boundary.
+//! threads, no clock but the wall time an identification reports it took. The autopilot converts
+//! its parameters to these settings at its boundary.
 
 // Index loops over planes and matrix entries read like the maths they implement.
 #![allow(clippy::needless_range_loop)]
@@ -16,8 +17,7 @@ pub mod lqr;
 pub mod model;
 pub mod mpc;
 
-#[cfg(test)]
-pub(crate) mod testing;
+pub mod testing;
 
 pub use design::{LqrDesign, LqrWeights, ModelSource, design_lqr};
 pub use model::PlanarModel;

@@ -1,5 +1,6 @@
-//! Test data: the default simulated ballbot's linear model and the autopilot's default settings,
-//! so the algorithms' tests run without the plant or the parameter table.
+//! Reference data for tests and examples: the default simulated ballbot's linear model and the
+//! autopilot's default gains and settings, so the algorithms' tests run without the plant or the
+//! parameter table (the autopilot's tests hold them equal to the plant's and the parameters').
 
 use crate::controllers::{DoubleLoopGains, InnerLoop, PidGains};
 use crate::design::LqrWeights;
