@@ -147,15 +147,15 @@ fn the_active_set_and_clarabel_agree_where_the_bounds_bind() {
                     200.0 * (j as f64 - 2.0),
                 ];
                 let reference = vec![target; 40];
-                let (u_fast, kind) = fast.solve(&z0, &[0.0; 4], &reference);
-                if kind == SolveKind::Unconstrained {
+                let (u_fast, fast_kind) = fast.solve(&z0, &[0.0; 4], &reference);
+                if fast_kind == SolveKind::Unconstrained {
                     continue;
                 }
                 // The least-distance dual (Goldfarb-Idnani only where it gives up: none here).
-                if kind == SolveKind::GoldfarbIdnani {
+                if fast_kind == SolveKind::GoldfarbIdnani {
                     degenerate += 1;
                 } else {
-                    assert_eq!(kind, SolveKind::LeastDistance, "{z0:?} -> {target}");
+                    assert_eq!(fast_kind, SolveKind::LeastDistance, "{z0:?} -> {target}");
                 }
                 let (u_gi, kind) = gi.solve(&z0, &[0.0; 4], &reference);
                 assert_eq!(kind, SolveKind::GoldfarbIdnani, "{z0:?} -> {target}");
@@ -171,7 +171,7 @@ fn the_active_set_and_clarabel_agree_where_the_bounds_bind() {
                 );
                 // Ours is the exact optimum: never worse than clarabel's (which stops at a
                 // relative gap of 1e-6).
-                let ours = objective(&fast, &inputs(&fast, SolveKind::LeastDistance)[..40]);
+                let ours = objective(&fast, &inputs(&fast, fast_kind)[..40]);
                 let theirs = objective(&slow, &inputs(&slow, SolveKind::Clarabel)[..40]);
                 assert!(
                     ours <= theirs + 1e-9 * theirs.abs(),
