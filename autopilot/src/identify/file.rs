@@ -1,9 +1,9 @@
-//! The experiment file: an [`Experiment`] as JSON, checked ([`super::validation`]) when read.
+//! The experiment file: an [`Experiment`] as JSON, checked ([`super::file_checks`]) when read.
 
 use std::path::Path;
 
 use super::experiment::Experiment;
-use super::validation::InvalidField;
+use super::file_checks::InvalidField;
 
 /// Reading and writing an experiment as a file.
 pub trait ExperimentFile: Sized {
@@ -13,7 +13,7 @@ pub trait ExperimentFile: Sized {
     /// [`ExperimentFileError::Io`].
     fn save(&self, path: &Path) -> Result<(), ExperimentFileError>;
 
-    /// Reads one and checks it ([`super::validation::validate`]).
+    /// Reads one and checks it ([`super::file_checks::validate`]).
     ///
     /// # Errors
     /// [`ExperimentFileError`] naming the file (and, for a field identification cannot use,
@@ -90,7 +90,7 @@ impl ExperimentFile for Experiment {
                 path: String::new(),
                 message: e.to_string(),
             })?;
-        super::validation::validate(&experiment).map_err(|invalid| {
+        super::file_checks::validate(&experiment).map_err(|invalid| {
             ExperimentFileError::Invalid {
                 path: String::new(),
                 invalid,

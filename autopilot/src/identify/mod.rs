@@ -6,9 +6,9 @@ pub use ballbot_control::identify::*;
 
 pub mod excitation;
 pub mod file;
+pub mod file_checks;
 pub mod plots;
 pub mod summary;
-pub mod validation;
 
 pub use file::{ExperimentFile, ExperimentFileError};
 pub use plots::write_plots;

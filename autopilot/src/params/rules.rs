@@ -6,15 +6,10 @@
 
 use super::{P, Params};
 
-/// Wall time of one active-set iteration per squared QP variable, s: Goldfarb-Idnani's update
-/// of its `n x n` factor is `O(n^2)` per constraint added or dropped. From `BENCHMARKS.md`: the
-/// cold constrained solve of the default problem (N = 40, NC = 10: 70 variables) takes 45
-/// iterations in 201-305 us (`cargo bench -p autopilot --bench mpc`, `mpc_active_set_cold`),
-/// 4.5-6.8 us each, 0.9-1.4 ns per `n^2`; the upper figure is taken. On random QPs whose every
-/// constraint involves every variable (the MPC's bound rows involve a few: an input bound one,
-/// a state bound the inputs before its step) the same solver takes 4.2-4.6 ns per `n^2` at
-/// n = 40 to 230 (`cargo bench -p ballbot-control --bench active_set`, on this machine under two other builds):
-/// the constant is the MPC's own problem's, not a worst case over all QPs.
+/// Wall time of one active-set iteration per squared QP variable, ns: Goldfarb-Idnani's update
+/// of its `n x n` factor is `O(n^2)` per constraint added or dropped. The upper end of the
+/// measured cold solve of the MPC's own QP; the measurements and why it is not a worst case
+/// over all QPs are in `docs/reliability.md` and `BENCHMARKS.md`.
 pub const ITERATION_NS_PER_VAR2: f64 = 1.4;
 
 /// One rule between parameters.

@@ -1,5 +1,5 @@
 //! The controllers: plain structs with `update(...)` and `status()`, no I/O, no clock, no
-//! parameter reads. The wiring in [`crate::core`] feeds them gains and `dt`.
+//! parameter reads. The autopilot's core feeds them gains and `dt`.
 
 mod double_loop;
 mod filter;

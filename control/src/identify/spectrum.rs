@@ -6,10 +6,9 @@
 //! They want about a hundred bins of a period of 20,000 samples, all below a tenth of the
 //! Nyquist frequency. With `n = m l` the DFT decimated in time, `X_k = sum_r W_n^{k r}
 //! X^(r)_{k mod l}` over the `m` sequences `x^(r)_q = x_{m q + r}`, gives them from `m`
-//! transforms of `l` points (planned in microseconds, in cache) and `2 m` complex products per
-//! bin, where the whole period's transform is planned in 0.6 ms and run in 0.3 ms per pair in
-//! a fresh process. A length with no divisor in `[MIN_BLOCK, MAX_BLOCK]` takes the whole
-//! transform.
+//! transforms of `l` points (cheap to plan, in cache) and `2 m` complex products per bin,
+//! where the whole period's transform is costly to plan in a fresh process. A length with no
+//! divisor in `[MIN_BLOCK, MAX_BLOCK]` takes the whole transform.
 
 use std::cell::RefCell;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -24,9 +23,9 @@ const MIN_BLOCK: usize = 64;
 const MAX_BLOCK: usize = 1024;
 
 /// Detects the CPU's features once, before any transform is planned (rustfft dispatches on
-/// them): in a virtual machine each CPUID instruction traps to the hypervisor, about 0.1 ms in
-/// all on ours, which the first identification of a process paid otherwise. numpy detects them
-/// at import; `ballbot` calls this at start.
+/// them): in a virtual machine each CPUID instruction traps to the hypervisor, which the first
+/// identification of a process would pay otherwise (`docs/identification.md`). A program calls
+/// this at start.
 pub fn detect_cpu_features() {
     #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
     let _ = std::arch::is_x86_feature_detected!("avx");

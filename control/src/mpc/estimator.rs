@@ -5,9 +5,9 @@
 //! inch and 200 Hz one count is 12.7 mm/s, so the speed the LQR sees is quantised that coarsely
 //! (about 4 mm/s of noise). Through the LQR's gains it reaches the predictor's first state and
 //! misses the 0.1 s prediction by about 1 mm (docs/tracking.md). The filter takes the speed from
-//! the position (resolved to 0.06 mm) and the model instead. With `MPC_EST = 2` (the default)
-//! the MPC predicts from the estimate and in TRACK the LQR acts on it too; with 1 only the MPC;
-//! with 0 neither (the paper's).
+//! the position (resolved to 0.06 mm) and the model instead. The MPC predicts from the estimate
+//! when its settings ask for one ([`super::MpcSettings::estimator`]); a caller may give the
+//! estimate to its LQR too ([`super::DualModeMpc::estimate`]).
 
 use nalgebra::{SMatrix, SVector};
 

@@ -216,7 +216,7 @@ impl DualModeMpc {
         self.fail_solves = on;
     }
 
-    /// Whether solves are made to fail ([`DualModeMpc::fail_solves`]).
+    /// Whether solves are made to fail (`fail_solves`, with the `test-hooks` feature).
     fn failing_on_purpose(&self) -> bool {
         #[cfg(any(test, feature = "test-hooks"))]
         return self.fail_solves;
@@ -374,11 +374,6 @@ impl DualModeMpc {
     pub fn set_warm_start(&mut self, on: bool) {
         self.slack_qp.set_warm_start(on);
         self.least_distance.set_warm_start(on);
-    }
-
-    /// The lifted predictor `(A_M, B_M)` on the [`STATES`] predictor states.
-    pub fn predictor(&self) -> (&Transition, &State) {
-        (&self.predictor.a_m, &self.predictor.b_m)
     }
 }
 

@@ -147,11 +147,6 @@ impl SoftDual {
         self.budget.forget();
     }
 
-    /// Number of rows active at the last solve's end.
-    pub fn active(&self) -> usize {
-        self.q
-    }
-
     /// Solves for the unconstrained optimum `x_unc = -H^-1 f` and the bounds `lo`, `hi` (one
     /// each per row), writing the optimum to `x`. Returns the number of iterations.
     ///
