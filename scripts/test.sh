@@ -33,7 +33,8 @@ fi
 # MAVProxy without its GUI dependencies (vtk, OpenCV, matplotlib): headless is enough.
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps \
   -r tests/gcs/requirements-nodeps.txt
-# The binaries the interop tests start (the whole workspace at once: the same features as the
-# test build above, so nothing is compiled again).
-cargo build --quiet --profile test --workspace --bins
+# The binaries the interop tests start (the whole workspace at once, with the test hooks the
+# test build above has through the tests' dev-dependencies: the same features, so nothing is
+# compiled again).
+cargo build --quiet --profile test --workspace --bins --features autopilot/test-hooks
 BALLBOT_BIN_DIR="${CARGO_TARGET_DIR:-$PWD/target}/debug" .venv/bin/python -m pytest -q tests/python tests/gcs
