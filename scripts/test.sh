@@ -10,8 +10,8 @@ export LOG_DIR="${TMPDIR:-/tmp}/ballbot-test-logs"
 echo "== cargo fmt"
 cargo fmt --all -- --check
 echo "== layout"
-# The algorithms' crate depends on nothing of the product's tools.
-forbidden=$(cargo tree -p ballbot-control -e normal,build --prefix none \
+# The algorithms' crate depends on nothing of the product's tools, its dev-dependencies included.
+forbidden=$(cargo tree -p ballbot-control --prefix none \
   | grep -E '^(clap|tokio|foxglove|plotters|indicatif|mcap) ' || true)
 if [ -n "$forbidden" ]; then
   echo "ballbot-control depends on: $forbidden" >&2

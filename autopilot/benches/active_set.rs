@@ -3,7 +3,7 @@
 //! an active-set budget fits a control tick (`autopilot/src/params/rules.rs`). Prints the
 //! iterations a solve takes, so the time per iteration over `n^2` follows from criterion's time.
 
-use ballbot_control::mpc::active_set::{DualActiveSet, Normal};
+use autopilot::mpc::active_set::{DualActiveSet, Normal};
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
 use std::hint::black_box;
