@@ -2,6 +2,7 @@
 //! `ballbot-control` made from the parameters that set it, as PX4's `parameters_updated()`
 //! does for its libraries.
 
+use ballbot_control::controllers::{DoubleLoopGains, InnerLoop, PidGains};
 use ballbot_control::design::LqrWeights;
 use ballbot_control::identify::{IdentifySettings, Method};
 use ballbot_control::mpc::estimator::EstimatorNoise;
@@ -27,6 +28,32 @@ impl FromParams for LqrWeights {
             ],
             r: p.get(P::LQR_R),
             with_delay: p.get(P::LQR_DELAY) >= 0.5,
+        }
+    }
+}
+
+impl FromParams for DoubleLoopGains {
+    /// `BAL_K_*`, and the inner loop `BAL_INNER` picks: the PID (`BAL_KP`, `BAL_KI`, `BAL_KD`,
+    /// `BAL_I_MAX`) or a P gain (`ID_KP`).
+    fn from_params(p: &Params) -> Self {
+        let inner = if p.get(P::BAL_INNER) >= 0.5 {
+            InnerLoop::P(p.get(P::ID_KP))
+        } else {
+            InnerLoop::Pid(PidGains {
+                kp: p.get(P::BAL_KP),
+                ki: p.get(P::BAL_KI),
+                kd: p.get(P::BAL_KD),
+                integral_limit: p.get(P::BAL_I_MAX),
+            })
+        };
+        DoubleLoopGains {
+            k: [
+                p.get(P::BAL_K_Y),
+                p.get(P::BAL_K_TH),
+                p.get(P::BAL_K_YD),
+                p.get(P::BAL_K_THD),
+            ],
+            inner,
         }
     }
 }

@@ -4,7 +4,7 @@
 use hal::{Kinematics, Plane, SensorFrame, SensorStatus};
 
 use super::Core;
-use super::gains::{Settings, speed_bound};
+use super::gains::Settings;
 use crate::identify::excitation::Excitation;
 use crate::mode::{Command, Event, Events, FailsafeAction, FailsafeKind, Mode, Outcome, Slowed};
 use crate::mpc::reference::Reference;
@@ -201,7 +201,7 @@ impl Core {
             return Err(Outcome::Denied(problem));
         }
         let (reference, slowed) = reference
-            .within_speed_bound(&speed_bound(&self.params))
+            .within_speed_bound(&self.settings.speed_bound)
             .map_err(Outcome::Denied)?;
         self.follow(reference, slowed, events);
         Ok(())
@@ -236,7 +236,7 @@ impl Core {
             self.can_enter(Mode::Track)?;
         }
         let (reference, slowed) = Reference::Waypoints(relative)
-            .within_speed_bound(&speed_bound(&self.params))
+            .within_speed_bound(&self.settings.speed_bound)
             .map_err(Outcome::Denied)?;
         if self.mode != Mode::Track {
             self.set_mode(Mode::Track, events);

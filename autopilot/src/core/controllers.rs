@@ -10,7 +10,6 @@ use crate::control::{DoubleLoop, StateFeedback};
 use crate::identify::excitation::ExcitationAt;
 use crate::mode::{Event, Events, Mode};
 use crate::mpc::tracking::PlaneLoop;
-use crate::params::P;
 
 impl Core {
     /// Whether some plane has a model whose LQR stabilises it.
@@ -48,7 +47,7 @@ impl Core {
             }
         }
         if to == Mode::Track {
-            let fc = self.params.get(P::MPC_LPF_HZ);
+            let fc = self.settings.controllers.mpc_lowpass_hz;
             self.tracking
                 .start(self.hold, fc, 1.0 / self.settings.period);
         }

@@ -3,12 +3,13 @@
 //! This is the one place where the core reads the parameter table into plain settings.
 
 use crate::conditioning::ConditioningSettings;
-use crate::control::{DoubleLoopGains, InnerLoop, PidGains};
+use crate::control::DoubleLoopGains;
 use crate::identify::excitation::ExcitationSettings;
 use crate::identify::multisine::{self, Phases};
 use crate::mode::FailsafeAction;
 use crate::mpc::reference::SpeedBound;
 use crate::params::{P, Params};
+use crate::settings::FromParams;
 
 /// Everything the tick needs from the parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,6 +24,8 @@ pub(super) struct Settings {
     pub(super) failsafes: FailsafeSettings,
     /// IDENTIFY's multisine.
     pub(super) excitation: ExcitationSettings,
+    /// How fast a commanded reference may ask the ball to go.
+    pub(super) speed_bound: SpeedBound,
 }
 
 /// The mode controllers' gains.
@@ -36,6 +39,8 @@ pub(super) struct ControllerGains {
     pub(super) u_max: f64,
     /// In TRACK the LQR acts on the state estimate (`MPC_EST = 2`).
     pub(super) lqr_on_estimate: bool,
+    /// The Butterworth cutoff on the MPC input, Hz (`MPC_LPF_HZ`).
+    pub(super) mpc_lowpass_hz: f64,
 }
 
 /// The arming check, the failsafes' thresholds and timeouts, and their configured actions.
@@ -64,10 +69,11 @@ impl Settings {
             period: p.loop_period(),
             conditioning: conditioning(p),
             controllers: ControllerGains {
-                balance: balance(p),
+                balance: DoubleLoopGains::from_params(p),
                 yaw: p.get(P::YAW_K),
                 u_max: p.get(P::BAL_U_MAX),
                 lqr_on_estimate: p.get(P::MPC_EST) >= 1.5,
+                mpc_lowpass_hz: p.get(P::MPC_LPF_HZ),
             },
             failsafes: FailsafeSettings {
                 arm_tilt: p.get(P::ARM_TILT_DEG).to_radians(),
@@ -79,6 +85,7 @@ impl Settings {
                 clock_action: configured_action(p.get(P::FS_CLK_ACT).round() as u32),
             },
             excitation: excitation(p),
+            speed_bound: speed_bound(p),
         }
     }
 
@@ -102,29 +109,6 @@ fn conditioning(p: &Params) -> ConditioningSettings {
         lpf_tilt_hz: p.get(P::LPF_TILT_HZ),
         lpf_rate_hz: p.get(P::LPF_RATE_HZ),
         lpf_speed_hz: p.get(P::LPF_SPEED_HZ),
-    }
-}
-
-/// The double loop's gains of the parameters `p` (`BAL_INNER` picks the inner loop).
-fn balance(p: &Params) -> DoubleLoopGains {
-    let inner = if p.get(P::BAL_INNER) >= 0.5 {
-        InnerLoop::P(p.get(P::ID_KP))
-    } else {
-        InnerLoop::Pid(PidGains {
-            kp: p.get(P::BAL_KP),
-            ki: p.get(P::BAL_KI),
-            kd: p.get(P::BAL_KD),
-            integral_limit: p.get(P::BAL_I_MAX),
-        })
-    };
-    DoubleLoopGains {
-        k: [
-            p.get(P::BAL_K_Y),
-            p.get(P::BAL_K_TH),
-            p.get(P::BAL_K_YD),
-            p.get(P::BAL_K_THD),
-        ],
-        inner,
     }
 }
 
@@ -154,7 +138,7 @@ fn configured_action(code: u32) -> FailsafeAction {
 }
 
 /// How fast a commanded reference may ask the ball to go, from the parameters `p`.
-pub(super) fn speed_bound(p: &Params) -> SpeedBound {
+fn speed_bound(p: &Params) -> SpeedBound {
     SpeedBound {
         speed_max: p.get(P::MPC_SPEED_MAX),
         speed_fraction: p.get(P::MPC_REF_SPEED),
